@@ -1,0 +1,45 @@
+//! The `drdp` binary: parses arguments and calls the library crates. Progress and logs go to
+//! stderr; with `--json`, a single JSON object goes to stdout.
+mod sim_cmd;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "drdp",
+    version,
+    about = "Diffusion policies for humanoid control from domain-randomized demonstrations"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The H1 simulation: model facts, rollouts, speed.
+    Sim {
+        #[command(subcommand)]
+        command: sim_cmd::SimCommand,
+    },
+}
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("DRDP_LOG")
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Sim { command } => sim_cmd::run(command),
+    };
+    if let Err(e) = result {
+        // One line: what failed and why, from the outermost context inwards.
+        let msg: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+        eprintln!("drdp: error: {}", msg.join(": "));
+        std::process::exit(1);
+    }
+}

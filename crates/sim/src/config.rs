@@ -1,0 +1,994 @@
+//! Every number of the simulated task in one serde struct, mirrored one-to-one by the TOML
+//! presets in `configs/env/`. Defaults are the training setup (SPEC §2–§4); the presets
+//! `eval-flat` and `eval-randomized` are the study's two evaluation targets (SPEC §5).
+//!
+//! Unknown keys are rejected, and `validate()` names the key of any out-of-range value.
+use crate::error::{config_err, Result, SimError};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A closed interval `[min, max]`, written as a two-element TOML array.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(from = "[f64; 2]", into = "[f64; 2]")]
+pub struct Range {
+    pub min: f64,
+    pub max: f64,
+}
+
+impl From<[f64; 2]> for Range {
+    fn from(v: [f64; 2]) -> Self {
+        Range {
+            min: v[0],
+            max: v[1],
+        }
+    }
+}
+impl From<Range> for [f64; 2] {
+    fn from(r: Range) -> Self {
+        [r.min, r.max]
+    }
+}
+
+impl Range {
+    pub const fn new(min: f64, max: f64) -> Self {
+        Range { min, max }
+    }
+    pub const fn point(v: f64) -> Self {
+        Range { min: v, max: v }
+    }
+    pub fn contains(&self, v: f64) -> bool {
+        v >= self.min && v <= self.max
+    }
+    fn validate(&self, key: &str) -> Result<()> {
+        if !self.min.is_finite() || !self.max.is_finite() {
+            return Err(config_err(key, "bounds must be finite numbers"));
+        }
+        if self.min > self.max {
+            return Err(config_err(
+                key,
+                format!("min {} > max {}; write [min, max]", self.min, self.max),
+            ));
+        }
+        Ok(())
+    }
+    fn validate_within(&self, key: &str, lo: f64, hi: f64) -> Result<()> {
+        self.validate(key)?;
+        if self.min < lo || self.max > hi {
+            return Err(config_err(
+                key,
+                format!("[{}, {}] must lie within [{lo}, {hi}]", self.min, self.max),
+            ));
+        }
+        Ok(())
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(config_err(
+            key,
+            format!("must be a positive number, got {v}"),
+        ))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(config_err(key, format!("must be ≥ 0, got {v}")))
+    }
+}
+
+/// The whole simulated task.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    pub control: ControlConfig,
+    pub physics: PhysicsConfig,
+    pub commands: CommandConfig,
+    pub episode: EpisodeConfig,
+    pub termination: TerminationConfig,
+    pub rewards: RewardConfig,
+    pub randomization: RandomizationConfig,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            control: ControlConfig::default(),
+            physics: PhysicsConfig::default(),
+            commands: CommandConfig::default(),
+            episode: EpisodeConfig::default(),
+            termination: TerminationConfig::default(),
+            rewards: RewardConfig::default(),
+            randomization: RandomizationConfig::default(),
+        }
+    }
+}
+
+/// The presets shipped in `configs/env/`, embedded so the binary works from any folder.
+pub const PRESETS: &[(&str, &str)] = &[
+    (
+        "training",
+        include_str!("../../../configs/env/training.toml"),
+    ),
+    (
+        "eval-flat",
+        include_str!("../../../configs/env/eval-flat.toml"),
+    ),
+    (
+        "eval-randomized",
+        include_str!("../../../configs/env/eval-randomized.toml"),
+    ),
+];
+
+impl SimConfig {
+    /// Parses TOML text; `origin` names the source in error messages.
+    pub fn from_toml_str(text: &str, origin: &Path) -> Result<Self> {
+        let cfg: SimConfig = toml::from_str(text).map_err(|e| SimError::ConfigFile {
+            path: origin.to_path_buf(),
+            message: e.to_string().trim().replace('\n', " "),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| SimError::ConfigFile {
+            path: path.to_path_buf(),
+            message: format!("cannot read: {e}"),
+        })?;
+        Self::from_toml_str(&text, path)
+    }
+
+    /// One of the embedded presets: `training`, `eval-flat`, `eval-randomized`.
+    pub fn preset(name: &str) -> Result<Self> {
+        let (_, text) = PRESETS.iter().find(|(n, _)| *n == name).ok_or_else(|| {
+            let names: Vec<_> = PRESETS.iter().map(|(n, _)| *n).collect();
+            config_err(
+                "preset",
+                format!("unknown preset `{name}`; choose one of {names:?}"),
+            )
+        })?;
+        Self::from_toml_str(text, Path::new(&format!("configs/env/{name}.toml")))
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("SimConfig always serializes")
+    }
+
+    /// Policy steps per episode before a time-out.
+    pub fn episode_steps(&self) -> u32 {
+        (self.episode.length_s / self.control.policy_dt_s()).round() as u32
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        self.control.validate()?;
+        self.physics.validate()?;
+        self.commands.validate()?;
+        self.episode.validate()?;
+        self.termination.validate()?;
+        self.randomization.validate()?;
+        Ok(())
+    }
+}
+
+/// PD gains of one joint group (N·m/rad, N·m·s/rad).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pd {
+    pub kp: f64,
+    pub kd: f64,
+}
+
+/// Gains per joint group; left and right share them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GainsConfig {
+    pub hip: Pd,
+    pub knee: Pd,
+    pub ankle: Pd,
+    pub torso: Pd,
+    pub shoulder: Pd,
+    pub elbow: Pd,
+}
+
+impl Default for GainsConfig {
+    /// Tuned so a zero action stands 20 s (README "PD gains"). SPEC's starting point
+    /// (hip 200/5, knee 300/6, ankle 40/2) falls within 1.2 s: H1 is an inverted pendulum
+    /// of stiffness m·g·h ≈ 450 N·m/rad about the ankles, far above 2 × 40. Legs at 600/5
+    /// stand at k = 0.8, 1.0, 1.2 and with gains × 0.8.
+    fn default() -> Self {
+        GainsConfig {
+            hip: Pd { kp: 600.0, kd: 5.0 },
+            knee: Pd { kp: 600.0, kd: 5.0 },
+            ankle: Pd { kp: 600.0, kd: 5.0 },
+            torso: Pd { kp: 300.0, kd: 6.0 },
+            shoulder: Pd { kp: 100.0, kd: 2.0 },
+            elbow: Pd { kp: 100.0, kd: 2.0 },
+        }
+    }
+}
+
+impl GainsConfig {
+    /// (kp, kd) per actuated joint, in SPEC §2 joint order.
+    pub fn per_joint(&self) -> ([f64; 19], [f64; 19]) {
+        let leg = [self.hip, self.hip, self.hip, self.knee, self.ankle];
+        let arm = [self.shoulder, self.shoulder, self.shoulder, self.elbow];
+        let mut all = Vec::with_capacity(19);
+        all.extend_from_slice(&leg);
+        all.extend_from_slice(&leg);
+        all.push(self.torso);
+        all.extend_from_slice(&arm);
+        all.extend_from_slice(&arm);
+        let mut kp = [0.0; 19];
+        let mut kd = [0.0; 19];
+        for (i, g) in all.iter().enumerate() {
+            kp[i] = g.kp;
+            kd[i] = g.kd;
+        }
+        (kp, kd)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlConfig {
+    /// Physics step (s). SPEC §2: 0.005.
+    pub physics_dt_s: f64,
+    /// Physics steps per policy step. SPEC §2: 4 → 50 Hz.
+    pub decimation: u32,
+    /// q_des = q_default + action_scale · a. SPEC §2: 0.25.
+    pub action_scale: f64,
+    /// Actions are clipped to ±action_clip before use (guards against runaway policies).
+    pub action_clip: f64,
+    /// Standing pose q_default (rad), SPEC §2 joint order.
+    pub default_joint_pos_rad: [f64; 19],
+    pub gains: GainsConfig,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        ControlConfig {
+            physics_dt_s: 0.005,
+            decimation: 4,
+            action_scale: 0.25,
+            action_clip: 10.0,
+            // MuJoCo Playground's H1 home pose (SPEC §2): the COM sits over the feet.
+            default_joint_pos_rad: [
+                0.0, 0.0, -0.267, 0.8, -0.543, // left leg: hip yaw, roll, pitch, knee, ankle
+                0.0, 0.0, -0.267, 0.8, -0.543, // right leg
+                0.0,    // torso
+                0.0, 0.2, 0.0, 1.14, // left arm: shoulder pitch, roll, yaw, elbow
+                0.0, -0.2, 0.0, 1.14, // right arm
+            ],
+            gains: GainsConfig::default(),
+        }
+    }
+}
+
+impl ControlConfig {
+    pub fn policy_dt_s(&self) -> f64 {
+        self.physics_dt_s * self.decimation as f64
+    }
+    fn validate(&self) -> Result<()> {
+        positive("control.physics_dt_s", self.physics_dt_s)?;
+        if self.decimation == 0 {
+            return Err(config_err("control.decimation", "must be ≥ 1"));
+        }
+        positive("control.action_scale", self.action_scale)?;
+        positive("control.action_clip", self.action_clip)?;
+        for (name, g) in [
+            ("hip", self.gains.hip),
+            ("knee", self.gains.knee),
+            ("ankle", self.gains.ankle),
+            ("torso", self.gains.torso),
+            ("shoulder", self.gains.shoulder),
+            ("elbow", self.gains.elbow),
+        ] {
+            non_negative(&format!("control.gains.{name}.kp"), g.kp)?;
+            non_negative(&format!("control.gains.{name}.kd"), g.kd)?;
+        }
+        if self.default_joint_pos_rad.iter().any(|v| !v.is_finite()) {
+            return Err(config_err(
+                "control.default_joint_pos_rad",
+                "must be finite",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// MuJoCo solver settings; fewer iterations trade accuracy for speed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PhysicsConfig {
+    /// Constraint solver iterations (MuJoCo default 100; the solver stops early at tolerance).
+    pub solver_iterations: u32,
+    /// Line-search iterations of the Newton solver (MuJoCo default 50).
+    pub ls_iterations: u32,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        PhysicsConfig {
+            solver_iterations: 100,
+            ls_iterations: 50,
+        }
+    }
+}
+
+impl PhysicsConfig {
+    fn validate(&self) -> Result<()> {
+        if self.solver_iterations == 0 {
+            return Err(config_err("physics.solver_iterations", "must be ≥ 1"));
+        }
+        if self.ls_iterations == 0 {
+            return Err(config_err("physics.ls_iterations", "must be ≥ 1"));
+        }
+        Ok(())
+    }
+}
+
+/// Velocity commands, in the base (heading) frame, sampled uniformly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommandConfig {
+    /// Forward velocity (m/s). SPEC §2: [−1, 1].
+    pub lin_vel_x_mps: Range,
+    /// Lateral velocity (m/s). SPEC §2: [−0.7, 0.7].
+    pub lin_vel_y_mps: Range,
+    /// Yaw rate (rad/s). SPEC §2: [−1.57, 1.57].
+    pub ang_vel_yaw_radps: Range,
+    /// Resampling period (s). SPEC §2: 10.
+    pub resample_interval_s: f64,
+}
+
+impl Default for CommandConfig {
+    fn default() -> Self {
+        CommandConfig {
+            lin_vel_x_mps: Range::new(-1.0, 1.0),
+            lin_vel_y_mps: Range::new(-0.7, 0.7),
+            ang_vel_yaw_radps: Range::new(-1.57, 1.57),
+            resample_interval_s: 10.0,
+        }
+    }
+}
+
+impl CommandConfig {
+    fn validate(&self) -> Result<()> {
+        self.lin_vel_x_mps.validate("commands.lin_vel_x_mps")?;
+        self.lin_vel_y_mps.validate("commands.lin_vel_y_mps")?;
+        self.ang_vel_yaw_radps
+            .validate("commands.ang_vel_yaw_radps")?;
+        positive("commands.resample_interval_s", self.resample_interval_s)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpisodeConfig {
+    /// Time-out (s). SPEC §2: 20 in training, 10 (500 steps) in evaluation.
+    pub length_s: f64,
+    /// Initial heading (rad), uniform.
+    pub spawn_yaw_rad: Range,
+}
+
+impl Default for EpisodeConfig {
+    fn default() -> Self {
+        EpisodeConfig {
+            length_s: 20.0,
+            spawn_yaw_rad: Range::new(-std::f64::consts::PI, std::f64::consts::PI),
+        }
+    }
+}
+
+impl EpisodeConfig {
+    fn validate(&self) -> Result<()> {
+        positive("episode.length_s", self.length_s)?;
+        self.spawn_yaw_rad.validate("episode.spawn_yaw_rad")
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TerminationConfig {
+    /// Pelvis height above the terrain under it (m, scaled by k). SPEC §2: 0.6.
+    pub min_base_height_m: f64,
+    /// |roll| or |pitch| limit (rad). SPEC §2: 1.
+    pub max_roll_pitch_rad: f64,
+    /// Terminate on contact of the torso/pelvis with the ground. SPEC §2: yes.
+    pub base_contact: bool,
+}
+
+impl Default for TerminationConfig {
+    fn default() -> Self {
+        TerminationConfig {
+            min_base_height_m: 0.6,
+            max_roll_pitch_rad: 1.0,
+            base_contact: true,
+        }
+    }
+}
+
+impl TerminationConfig {
+    fn validate(&self) -> Result<()> {
+        non_negative("termination.min_base_height_m", self.min_base_height_m)?;
+        positive("termination.max_roll_pitch_rad", self.max_roll_pitch_rad)
+    }
+}
+
+/// Task and regularization reward weights (SPEC §3, paper eq. 1 and Table 1). The style
+/// reward and the λ mix belong to the AMP trainer, not to the environment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    /// w_v in w_v·exp(−‖v̂_xy − v_xy‖).
+    pub tracking_lin_vel: f64,
+    /// w_ω in w_ω·exp(−|ω̂ − ω|).
+    pub tracking_ang_vel: f64,
+    /// Weight of Σ |q beyond soft limit| (paper: −4.0).
+    pub dof_pos_limits: f64,
+    /// Fraction of the joint range used as the soft limit (legged_gym: 0.9).
+    pub soft_dof_pos_limit: f64,
+    /// Weight of ‖θ̇‖² (paper: −3e−5).
+    pub dof_vel: f64,
+    /// Weight of ‖θ̈‖² at the policy rate (paper: −1e−7).
+    pub dof_acc: f64,
+    /// Weight of ‖g_xy‖², gravity in the base frame (paper: −1.0).
+    pub base_orientation: f64,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        RewardConfig {
+            tracking_lin_vel: 1.0,
+            tracking_ang_vel: 0.5,
+            dof_pos_limits: -4.0,
+            soft_dof_pos_limit: 0.9,
+            dof_vel: -3e-5,
+            dof_acc: -1e-7,
+            base_orientation: -1.0,
+        }
+    }
+}
+
+/// The five randomization families (SPEC §4), each switchable.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RandomizationConfig {
+    pub dynamics: DynamicsConfig,
+    pub perturbations: PerturbationConfig,
+    pub terrain: TerrainConfig,
+    pub init_state: InitStateConfig,
+    pub scale: ScaleConfig,
+}
+
+impl Default for RandomizationConfig {
+    fn default() -> Self {
+        RandomizationConfig {
+            dynamics: DynamicsConfig::default(),
+            perturbations: PerturbationConfig::default(),
+            terrain: TerrainConfig::default(),
+            init_state: InitStateConfig::default(),
+            scale: ScaleConfig::default(),
+        }
+    }
+}
+
+/// Names of the families, as the CLI and the study setups spell them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Family {
+    Dynamics,
+    Perturbations,
+    Terrain,
+    InitState,
+    Scale,
+}
+
+impl Family {
+    pub const ALL: [Family; 5] = [
+        Family::Dynamics,
+        Family::Perturbations,
+        Family::Terrain,
+        Family::InitState,
+        Family::Scale,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Family::Dynamics => "dynamics",
+            Family::Perturbations => "perturbations",
+            Family::Terrain => "terrain",
+            Family::InitState => "init-state",
+            Family::Scale => "scale",
+        }
+    }
+
+    pub fn parse(s: &str) -> Result<Family> {
+        match s.trim() {
+            "dynamics" => Ok(Family::Dynamics),
+            "perturbations" | "perturbation" | "pushes" => Ok(Family::Perturbations),
+            "terrain" => Ok(Family::Terrain),
+            "init-state" | "init_state" => Ok(Family::InitState),
+            "scale" | "scales" => Ok(Family::Scale),
+            other => Err(config_err(
+                "randomize",
+                format!(
+                    "unknown family `{other}`; choose from dynamics, perturbations, terrain, \
+                     init-state, scale (comma-separated), or none / all"
+                ),
+            )),
+        }
+    }
+
+    /// Parses `none`, `all` or a comma-separated list of families.
+    pub fn parse_list(s: &str) -> Result<Vec<Family>> {
+        match s.trim() {
+            "none" | "" => Ok(vec![]),
+            "all" => Ok(Family::ALL.to_vec()),
+            list => {
+                let mut out = Vec::new();
+                for part in list.split([',', '+']) {
+                    let f = Family::parse(part)?;
+                    if !out.contains(&f) {
+                        out.push(f);
+                    }
+                }
+                Ok(out)
+            }
+        }
+    }
+}
+
+impl RandomizationConfig {
+    pub fn enabled(&self, family: Family) -> bool {
+        match family {
+            Family::Dynamics => self.dynamics.enabled,
+            Family::Perturbations => self.perturbations.enabled,
+            Family::Terrain => self.terrain.enabled,
+            Family::InitState => self.init_state.enabled,
+            Family::Scale => self.scale.enabled,
+        }
+    }
+
+    pub fn set_enabled(&mut self, family: Family, on: bool) {
+        match family {
+            Family::Dynamics => self.dynamics.enabled = on,
+            Family::Perturbations => self.perturbations.enabled = on,
+            Family::Terrain => self.terrain.enabled = on,
+            Family::InitState => self.init_state.enabled = on,
+            Family::Scale => self.scale.enabled = on,
+        }
+    }
+
+    /// Switches on exactly `families`, keeping every range as configured.
+    pub fn only(&mut self, families: &[Family]) {
+        for f in Family::ALL {
+            self.set_enabled(f, families.contains(&f));
+        }
+    }
+
+    pub fn enabled_families(&self) -> Vec<Family> {
+        Family::ALL
+            .into_iter()
+            .filter(|f| self.enabled(*f))
+            .collect()
+    }
+
+    fn validate(&self) -> Result<()> {
+        self.dynamics.validate()?;
+        self.perturbations.validate()?;
+        self.terrain.validate()?;
+        self.init_state.validate()?;
+        self.scale.validate()
+    }
+}
+
+/// Physical parameters resampled per episode (SPEC §4, "dynamics").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DynamicsConfig {
+    pub enabled: bool,
+    /// Multiplier of every geom's sliding friction, ground included.
+    pub friction: Range,
+    /// Mass added to the pelvis (kg).
+    pub added_base_mass_kg: Range,
+    /// Multiplier of each link's mass (and inertia), sampled per link.
+    pub link_mass_mult: Range,
+    /// Multiplier of kp and of kd, sampled once each per episode.
+    pub pd_gain_mult: Range,
+    /// Displacement of the pelvis centre of mass, per axis (m).
+    pub com_displacement_m: Range,
+    /// Joint dry friction (frictionloss, N·m), one value for all joints.
+    pub joint_friction: Range,
+    /// Joint viscous damping (N·m·s/rad), one value for all joints.
+    pub joint_damping: Range,
+}
+
+impl Default for DynamicsConfig {
+    fn default() -> Self {
+        DynamicsConfig {
+            enabled: true,
+            friction: Range::new(0.7, 1.3),
+            added_base_mass_kg: Range::new(-2.0, 2.0),
+            link_mass_mult: Range::new(0.8, 1.2),
+            pd_gain_mult: Range::new(0.8, 1.2),
+            com_displacement_m: Range::new(-0.15, 0.15),
+            joint_friction: Range::new(0.01, 1.15),
+            joint_damping: Range::new(0.3, 1.5),
+        }
+    }
+}
+
+impl DynamicsConfig {
+    fn validate(&self) -> Result<()> {
+        let k = "randomization.dynamics";
+        self.friction
+            .validate_within(&format!("{k}.friction"), 0.0, 10.0)?;
+        self.added_base_mass_kg
+            .validate_within(&format!("{k}.added_base_mass_kg"), -5.0, 50.0)?;
+        self.link_mass_mult
+            .validate_within(&format!("{k}.link_mass_mult"), 0.01, 10.0)?;
+        self.pd_gain_mult
+            .validate_within(&format!("{k}.pd_gain_mult"), 0.0, 10.0)?;
+        self.com_displacement_m
+            .validate_within(&format!("{k}.com_displacement_m"), -0.5, 0.5)?;
+        self.joint_friction
+            .validate_within(&format!("{k}.joint_friction"), 0.0, 100.0)?;
+        self.joint_damping
+            .validate_within(&format!("{k}.joint_damping"), 0.0, 100.0)
+    }
+}
+
+/// Horizontal velocity kicks to the base (SPEC §4, "perturbations").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerturbationConfig {
+    pub enabled: bool,
+    /// Time between kicks (s). SPEC §4: 3.
+    pub interval_s: f64,
+    /// Kick amplitude U(0, max) (m/s), random direction. SPEC §4: 0.6.
+    pub max_push_mps: f64,
+}
+
+impl Default for PerturbationConfig {
+    fn default() -> Self {
+        PerturbationConfig {
+            enabled: true,
+            interval_s: 3.0,
+            max_push_mps: 0.6,
+        }
+    }
+}
+
+impl PerturbationConfig {
+    fn validate(&self) -> Result<()> {
+        positive("randomization.perturbations.interval_s", self.interval_s)?;
+        non_negative(
+            "randomization.perturbations.max_push_mps",
+            self.max_push_mps,
+        )
+    }
+}
+
+/// Relative frequency of each procedural terrain kind (any non-negative weights).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TerrainMix {
+    pub flat: f64,
+    pub bumps: f64,
+    pub slopes: f64,
+    pub stairs_up: f64,
+    pub stairs_down: f64,
+    pub obstacles: f64,
+    pub waves: f64,
+}
+
+impl Default for TerrainMix {
+    fn default() -> Self {
+        TerrainMix {
+            flat: 0.1,
+            bumps: 0.2,
+            slopes: 0.15,
+            stairs_up: 0.15,
+            stairs_down: 0.15,
+            obstacles: 0.1,
+            waves: 0.15,
+        }
+    }
+}
+
+impl TerrainMix {
+    pub fn weights(&self) -> [f64; 7] {
+        [
+            self.flat,
+            self.bumps,
+            self.slopes,
+            self.stairs_up,
+            self.stairs_down,
+            self.obstacles,
+            self.waves,
+        ]
+    }
+}
+
+/// Height-field terrain, a grid of square tiles of procedural kinds (SPEC §4, "terrain").
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TerrainConfig {
+    pub enabled: bool,
+    /// Side of one tile (m).
+    pub tile_size_m: f64,
+    /// Tiles per side (odd, so the robot spawns on the centre of the middle tile).
+    pub tiles_per_side: u32,
+    /// Grid spacing of the height field (m).
+    pub resolution_m: f64,
+    /// Heights are clamped to ±max_height_m (also the height field's elevation range).
+    pub max_height_m: f64,
+    /// Difficulty of each tile, uniform in this range (0 easiest, 1 hardest).
+    pub difficulty: Range,
+    /// Side of the flat square kept at each tile centre (m), where the robot may spawn.
+    pub platform_size_m: f64,
+    pub mix: TerrainMix,
+}
+
+impl Default for TerrainConfig {
+    fn default() -> Self {
+        TerrainConfig {
+            enabled: true,
+            tile_size_m: 8.0,
+            tiles_per_side: 5,
+            resolution_m: 0.1,
+            max_height_m: 1.0,
+            difficulty: Range::new(0.0, 1.0),
+            platform_size_m: 2.0,
+            mix: TerrainMix::default(),
+        }
+    }
+}
+
+impl TerrainConfig {
+    /// Height-field vertices per side.
+    pub fn grid_points(&self) -> usize {
+        (self.tile_size_m * self.tiles_per_side as f64 / self.resolution_m).round() as usize + 1
+    }
+    /// Half the side of the whole field (m).
+    pub fn half_extent_m(&self) -> f64 {
+        0.5 * self.tile_size_m * self.tiles_per_side as f64
+    }
+    fn validate(&self) -> Result<()> {
+        let k = "randomization.terrain";
+        positive(&format!("{k}.tile_size_m"), self.tile_size_m)?;
+        if self.tiles_per_side == 0 || self.tiles_per_side % 2 == 0 {
+            return Err(config_err(
+                format!("{k}.tiles_per_side"),
+                format!("must be odd and ≥ 1, got {}", self.tiles_per_side),
+            ));
+        }
+        positive(&format!("{k}.resolution_m"), self.resolution_m)?;
+        if self.resolution_m > self.tile_size_m / 4.0 {
+            return Err(config_err(
+                format!("{k}.resolution_m"),
+                "must be ≤ tile_size_m / 4",
+            ));
+        }
+        if self.grid_points() > 2001 {
+            return Err(config_err(
+                format!("{k}.resolution_m"),
+                format!(
+                    "{} grid points per side is too many (max 2001)",
+                    self.grid_points()
+                ),
+            ));
+        }
+        positive(&format!("{k}.max_height_m"), self.max_height_m)?;
+        self.difficulty
+            .validate_within(&format!("{k}.difficulty"), 0.0, 1.0)?;
+        non_negative(&format!("{k}.platform_size_m"), self.platform_size_m)?;
+        if self.platform_size_m > self.tile_size_m {
+            return Err(config_err(
+                format!("{k}.platform_size_m"),
+                "must be ≤ tile_size_m",
+            ));
+        }
+        let w = self.mix.weights();
+        let names = [
+            "flat",
+            "bumps",
+            "slopes",
+            "stairs_up",
+            "stairs_down",
+            "obstacles",
+            "waves",
+        ];
+        for (name, v) in names.iter().zip(w) {
+            non_negative(&format!("{k}.mix.{name}"), v)?;
+        }
+        if w.iter().sum::<f64>() <= 0.0 {
+            return Err(config_err(
+                format!("{k}.mix"),
+                "at least one weight must be > 0",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Initial state (SPEC §4, "init state"): reference-state init plus random joint noise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InitStateConfig {
+    pub enabled: bool,
+    /// Probability of adding joint noise to the sampled start. SPEC §4: 0.5.
+    pub noise_prob: f64,
+    /// Joint position noise, uniform ±value (rad).
+    pub joint_pos_noise_rad: f64,
+    /// Joint velocity noise, uniform ±value (rad/s).
+    pub joint_vel_noise_radps: f64,
+}
+
+impl Default for InitStateConfig {
+    fn default() -> Self {
+        InitStateConfig {
+            enabled: true,
+            noise_prob: 0.5,
+            joint_pos_noise_rad: 0.1,
+            joint_vel_noise_radps: 0.5,
+        }
+    }
+}
+
+impl InitStateConfig {
+    fn validate(&self) -> Result<()> {
+        let k = "randomization.init_state";
+        if !(0.0..=1.0).contains(&self.noise_prob) {
+            return Err(config_err(format!("{k}.noise_prob"), "must lie in [0, 1]"));
+        }
+        non_negative(
+            &format!("{k}.joint_pos_noise_rad"),
+            self.joint_pos_noise_rad,
+        )?;
+        non_negative(
+            &format!("{k}.joint_vel_noise_radps"),
+            self.joint_vel_noise_radps,
+        )
+    }
+}
+
+/// Body scale k (SPEC §4, "scale"): lengths ×k, masses ×k³, inertias ×k⁵, gains and torque
+/// limits ×k⁴.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScaleConfig {
+    pub enabled: bool,
+    /// The scales drawn uniformly per episode. SPEC §4: {0.8, 1.0, 1.2}.
+    pub values: Vec<f64>,
+}
+
+impl Default for ScaleConfig {
+    fn default() -> Self {
+        ScaleConfig {
+            enabled: true,
+            values: vec![0.8, 1.0, 1.2],
+        }
+    }
+}
+
+impl ScaleConfig {
+    /// The distinct scales an environment may need a model for.
+    pub fn active_values(&self) -> Vec<f64> {
+        if self.enabled {
+            self.values.clone()
+        } else {
+            vec![1.0]
+        }
+    }
+    fn validate(&self) -> Result<()> {
+        let k = "randomization.scale.values";
+        if self.values.is_empty() {
+            return Err(config_err(k, "needs at least one scale"));
+        }
+        for v in &self.values {
+            if !(v.is_finite() && *v >= 0.3 && *v <= 3.0) {
+                return Err(config_err(k, format!("scale {v} is outside [0.3, 3.0]")));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn training_preset_is_the_default() {
+        assert_eq!(SimConfig::preset("training").unwrap(), SimConfig::default());
+    }
+
+    #[test]
+    fn eval_presets_parse_and_differ() {
+        let flat = SimConfig::preset("eval-flat").unwrap();
+        let rough = SimConfig::preset("eval-randomized").unwrap();
+        assert!(flat.randomization.enabled_families().is_empty());
+        assert_eq!(
+            rough.randomization.enabled_families(),
+            vec![Family::Dynamics, Family::Terrain]
+        );
+        assert_eq!(flat.episode_steps(), 500);
+        assert_eq!(rough.randomization.dynamics.friction, Range::new(0.8, 1.2));
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = SimConfig::from_toml_str("[control]\nactoin_scale = 0.3\n", Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x.toml") && e.contains("actoin_scale"), "{e}");
+    }
+
+    #[test]
+    fn min_above_max_is_named() {
+        let text = "[randomization.dynamics]\nfriction = [1.3, 0.7]\n";
+        let e = SimConfig::from_toml_str(text, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("randomization.dynamics.friction") && e.contains("min 1.3 > max 0.7"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn negative_sizes_are_named() {
+        for (text, key) in [
+            (
+                "[randomization.terrain]\ntile_size_m = -8.0\n",
+                "randomization.terrain.tile_size_m",
+            ),
+            ("[episode]\nlength_s = -1.0\n", "episode.length_s"),
+            (
+                "[randomization.perturbations]\nmax_push_mps = -0.1\n",
+                "max_push_mps",
+            ),
+            (
+                "[randomization.terrain]\ntiles_per_side = 4\n",
+                "tiles_per_side",
+            ),
+        ] {
+            let e = SimConfig::from_toml_str(text, Path::new("x.toml"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn family_lists_parse() {
+        assert_eq!(Family::parse_list("none").unwrap(), vec![]);
+        assert_eq!(Family::parse_list("all").unwrap().len(), 5);
+        assert_eq!(
+            Family::parse_list("terrain+perturbations").unwrap(),
+            vec![Family::Terrain, Family::Perturbations]
+        );
+        let e = Family::parse_list("dynamics,gravity")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("gravity") && e.contains("init-state"), "{e}");
+    }
+
+    #[test]
+    fn gains_follow_joint_order() {
+        let (kp, kd) = GainsConfig::default().per_joint();
+        let g = GainsConfig::default();
+        assert_eq!(kp[3], g.knee.kp);
+        assert_eq!(kp[9], g.ankle.kp);
+        assert_eq!(kp[10], g.torso.kp);
+        assert_eq!(kd[18], g.elbow.kd);
+    }
+}

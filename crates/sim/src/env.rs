@@ -1,0 +1,601 @@
+//! One H1 environment: our PD law at 200 Hz under a 50 Hz policy, observations (SPEC §2),
+//! rewards (SPEC §3), terminations, time-outs, command resampling, kicks and the per-episode
+//! randomization (SPEC §4). The vector env runs many of these; PPO, data collection and
+//! diffusion-policy evaluation all drive this one type.
+use crate::config::SimConfig;
+use crate::error::{Result, SimError};
+use crate::init_state::{DefaultPose, InitStateSource};
+use crate::math::{quat_from_yaw, quat_mul, quat_to_mat, roll_pitch, rotate_inverse};
+use crate::model::{build_model, Ground, H1Layout, H1Model, NUM_JOINTS, QPOS_JOINTS, QVEL_JOINTS};
+use crate::randomization::{EpisodeParams, InitStateParams, Kick};
+use crate::rewards::{self, NUM_REWARD_TERMS};
+use crate::terrain::Heightmap;
+use mujoco_rs::prelude::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+use std::sync::Arc;
+
+/// Policy observation size: projected gravity 3, q − q_default 19, q̇ 19, command 3,
+/// previous action 19.
+pub const OBS_DIM: usize = 63;
+/// Privileged (critic) observation: base linear velocity 3 + base angular velocity 3
+/// (base frame) + the policy observation.
+pub const PRIVILEGED_DIM: usize = 69;
+pub const ACTION_DIM: usize = NUM_JOINTS;
+
+/// What every environment of a vector env shares: config, compiled models, layout.
+pub struct EnvShared {
+    pub cfg: SimConfig,
+    pub layout: H1Layout,
+    pub ground: Ground,
+    /// One nominal model per active scale, in `cfg.randomization.scale.active_values()` order.
+    pub models: Vec<H1Model>,
+    pub init_source: Arc<dyn InitStateSource>,
+}
+
+impl EnvShared {
+    /// Compiles the models the config needs (one per active body scale).
+    pub fn new(cfg: SimConfig, assets: &Path) -> Result<Arc<EnvShared>> {
+        Self::with_init_source(cfg, assets, None)
+    }
+
+    /// As `new`, with a reference-state source for the init-state family.
+    pub fn with_init_source(
+        cfg: SimConfig,
+        assets: &Path,
+        source: Option<Arc<dyn InitStateSource>>,
+    ) -> Result<Arc<EnvShared>> {
+        cfg.validate()?;
+        let ground = Ground::for_config(&cfg);
+        let models = cfg
+            .randomization
+            .scale
+            .active_values()
+            .into_iter()
+            .map(|k| build_model(assets, k, &ground, &cfg))
+            .collect::<Result<Vec<_>>>()?;
+        let layout = H1Layout::from_model(&models[0].model)?;
+        let init_source = source.unwrap_or_else(|| {
+            Arc::new(DefaultPose {
+                joint_pos: cfg.control.default_joint_pos_rad,
+            })
+        });
+        Ok(Arc::new(EnvShared {
+            cfg,
+            layout,
+            ground,
+            models,
+            init_source,
+        }))
+    }
+
+    fn model_index(&self, scale: f64) -> usize {
+        self.models
+            .iter()
+            .position(|m| m.scale == scale)
+            .unwrap_or(0)
+    }
+}
+
+/// Result of one policy step of one environment.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepResult {
+    /// Σ weighted task and regularization terms (no style reward).
+    pub reward: f32,
+    /// Weighted terms in `rewards::REWARD_TERM_NAMES` order.
+    pub terms: [f32; NUM_REWARD_TERMS],
+    /// Fell (height, tilt or base contact): a true terminal, no bootstrap.
+    pub terminated: bool,
+    /// Reached the episode length without falling: bootstrap the value.
+    pub timed_out: bool,
+}
+
+impl StepResult {
+    pub fn done(&self) -> bool {
+        self.terminated || self.timed_out
+    }
+}
+
+/// Seeds of episode `episode` of env `index` under run seed `seed`: independent streams,
+/// whatever the thread count or the order in which envs run.
+pub fn episode_seed(seed: u64, index: u64, episode: u64) -> u64 {
+    let mut z = seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(index.wrapping_mul(0xBF58_476D_1CE4_E5B9))
+        .wrapping_add(episode.wrapping_mul(0x94D0_49BB_1331_11EB));
+    z ^= z >> 30;
+    z = z.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z ^= z >> 27;
+    z = z.wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+pub struct H1Env {
+    shared: Arc<EnvShared>,
+    data: MjData<Box<MjModel>>,
+    heightmap: Option<Heightmap>,
+    seed: u64,
+    index: u64,
+    episode: u64,
+    rng: ChaCha8Rng,
+    params: EpisodeParams,
+    kp: [f64; NUM_JOINTS],
+    kd: [f64; NUM_JOINTS],
+    torque_limit: [f64; NUM_JOINTS],
+    q_des: [f64; NUM_JOINTS],
+    command: [f64; 3],
+    last_action: [f32; NUM_JOINTS],
+    last_dof_vel: [f64; NUM_JOINTS],
+    step: u32,
+    episode_steps: u32,
+    command_steps: u32,
+    push_steps: u32,
+}
+
+impl H1Env {
+    /// A new environment, already reset to its first episode.
+    pub fn new(shared: Arc<EnvShared>, seed: u64, index: u64) -> H1Env {
+        let model = Box::new(shared.models[0].model.clone());
+        let data = MjData::new(model);
+        let heightmap = shared
+            .cfg
+            .randomization
+            .terrain
+            .enabled
+            .then(|| Heightmap::flat(&shared.cfg.randomization.terrain));
+        let cfg = &shared.cfg;
+        let dt = cfg.control.policy_dt_s();
+        let episode_steps = cfg.episode_steps();
+        let command_steps = ((cfg.commands.resample_interval_s / dt).round() as u32).max(1);
+        let push_steps = ((cfg.randomization.perturbations.interval_s / dt).round() as u32).max(1);
+        let nbody = shared.models[0].model.ffi().nbody as usize;
+        let mut rng = ChaCha8Rng::seed_from_u64(episode_seed(seed, index, 0));
+        let params = EpisodeParams::sample(
+            &cfg.randomization,
+            0,
+            &cfg.episode.spawn_yaw_rad,
+            nbody,
+            &mut rng,
+        );
+        let mut env = H1Env {
+            shared,
+            data,
+            heightmap,
+            seed,
+            index,
+            episode: 0,
+            rng,
+            params,
+            kp: [0.0; NUM_JOINTS],
+            kd: [0.0; NUM_JOINTS],
+            torque_limit: [0.0; NUM_JOINTS],
+            q_des: [0.0; NUM_JOINTS],
+            command: [0.0; 3],
+            last_action: [0.0; NUM_JOINTS],
+            last_dof_vel: [0.0; NUM_JOINTS],
+            step: 0,
+            episode_steps,
+            command_steps,
+            push_steps,
+        };
+        env.start_episode(0);
+        env
+    }
+
+    /// Ends the current episode and starts the next one.
+    pub fn reset(&mut self) {
+        self.start_episode(self.episode + 1);
+    }
+
+    fn start_episode(&mut self, episode: u64) {
+        let shared = Arc::clone(&self.shared);
+        let cfg = &shared.cfg;
+        let layout = &shared.layout;
+        self.episode = episode;
+        self.rng = ChaCha8Rng::seed_from_u64(episode_seed(self.seed, self.index, episode));
+        let nbody = shared.models[0].model.ffi().nbody as usize;
+        self.params = EpisodeParams::sample(
+            &cfg.randomization,
+            episode,
+            &cfg.episode.spawn_yaw_rad,
+            nbody,
+            &mut self.rng,
+        );
+        let k = self.params.scale;
+        let nominal = &shared.models[shared.model_index(k)].model;
+
+        // SAFETY: every model of `shared.models` has the same sizes (same MJCF, same ground),
+        // so copying one into this data's model keeps every buffer of the data valid.
+        unsafe {
+            let dst = self.data.model_mut();
+            mujoco_rs::mujoco_c::mj_copyModel(dst.ffi_mut(), nominal.ffi());
+        }
+        if let Some(dynamics) = &self.params.dynamics {
+            // SAFETY: only parameter values change, no sizes or addresses.
+            dynamics.apply(unsafe { self.data.model_mut() }, layout, k);
+        }
+        if let (Some(map), Some(tp)) = (self.heightmap.as_mut(), self.params.terrain.as_ref()) {
+            map.generate(&cfg.randomization.terrain, tp);
+            // SAFETY: the height field keeps its size; only elevations change.
+            map.write_hfield(unsafe { self.data.model_mut() }.hfield_data_mut());
+        }
+
+        // Gains and torque limits: nominal × PD multiplier × k⁴ (SPEC §4).
+        let (kp, kd) = cfg.control.gains.per_joint();
+        let k4 = k.powi(4);
+        let (kp_mult, kd_mult) = self
+            .params
+            .dynamics
+            .as_ref()
+            .map_or((1.0, 1.0), |d| (d.kp_mult, d.kd_mult));
+        for j in 0..NUM_JOINTS {
+            self.kp[j] = kp[j] * kp_mult * k4;
+            self.kd[j] = kd[j] * kd_mult * k4;
+            self.torque_limit[j] = layout.torque_limits[j] * k4;
+        }
+
+        self.place_initial_state();
+
+        self.step = 0;
+        self.last_action = [0.0; NUM_JOINTS];
+        self.resample_command();
+        let qvel = self.data.qvel();
+        for j in 0..NUM_JOINTS {
+            self.last_dof_vel[j] = qvel[QVEL_JOINTS + j];
+        }
+    }
+
+    fn place_initial_state(&mut self) {
+        let shared = Arc::clone(&self.shared);
+        let cfg = &shared.cfg;
+        let init_cfg = &cfg.randomization.init_state;
+        let mut start = if init_cfg.enabled {
+            shared.init_source.sample(&mut self.rng)
+        } else {
+            DefaultPose {
+                joint_pos: cfg.control.default_joint_pos_rad,
+            }
+            .sample(&mut self.rng)
+        };
+        let mut noise_added = false;
+        if init_cfg.enabled && self.rng.random::<f64>() < init_cfg.noise_prob {
+            noise_added = true;
+            let (p, v) = (init_cfg.joint_pos_noise_rad, init_cfg.joint_vel_noise_radps);
+            for j in 0..NUM_JOINTS {
+                if p > 0.0 {
+                    start.joint_pos[j] += self.rng.random_range(-p..=p);
+                }
+                if v > 0.0 {
+                    start.joint_vel[j] += self.rng.random_range(-v..=v);
+                }
+            }
+        }
+        if init_cfg.enabled {
+            self.params.init_state = Some(InitStateParams {
+                source: start.source.clone(),
+                frame: start.frame,
+                noise_added,
+            });
+        }
+        // Keep joints inside their limits.
+        for (j, q) in start.joint_pos.iter_mut().enumerate() {
+            let r = shared.layout.joint_ranges[j];
+            *q = q.clamp(r[0], r[1]);
+        }
+        let yaw = quat_from_yaw(self.params.spawn_yaw_rad);
+        let quat = quat_mul(&yaw, &start.root_quat);
+        let r = quat_to_mat(&yaw);
+        // Yaw the world-frame root velocity with the robot.
+        let v = start.root_lin_vel;
+        let lin = [
+            r[0][0] * v[0] + r[0][1] * v[1] + r[0][2] * v[2],
+            r[1][0] * v[0] + r[1][1] * v[1] + r[1][2] * v[2],
+            r[2][0] * v[0] + r[2][1] * v[1] + r[2][2] * v[2],
+        ];
+
+        self.data.reset();
+        {
+            let qpos = self.data.qpos_mut();
+            qpos[0] = 0.0;
+            qpos[1] = 0.0;
+            qpos[2] = 1.0 * self.params.scale;
+            qpos[3..7].copy_from_slice(&quat);
+            qpos[QPOS_JOINTS..QPOS_JOINTS + NUM_JOINTS].copy_from_slice(&start.joint_pos);
+        }
+        {
+            let qvel = self.data.qvel_mut();
+            qvel[0..3].copy_from_slice(&lin);
+            qvel[3..6].copy_from_slice(&start.root_ang_vel);
+            qvel[QVEL_JOINTS..QVEL_JOINTS + NUM_JOINTS].copy_from_slice(&start.joint_vel);
+        }
+        // Drop the robot so its lowest foot point rests 1 mm above the terrain under it.
+        self.data.kinematics();
+        let mut lift = f64::MIN;
+        {
+            let gpos = self.data.geom_xpos();
+            let gmat = self.data.geom_xmat();
+            let size = self.data.model().geom_size();
+            for &g in &shared.layout.foot_geoms {
+                let axis_z = gmat[g][8].abs();
+                let lowest = gpos[g][2] - axis_z * size[g][1] - size[g][0];
+                let ground = self.terrain_height(gpos[g][0], gpos[g][1]);
+                lift = lift.max(ground - lowest);
+            }
+        }
+        self.data.qpos_mut()[2] += lift + 0.001;
+        self.data.forward();
+        self.q_des = cfg.control.default_joint_pos_rad;
+    }
+
+    fn resample_command(&mut self) {
+        let c = &self.shared.cfg.commands;
+        let mut draw = |r: &crate::config::Range| {
+            if r.max > r.min {
+                self.rng.random_range(r.min..=r.max)
+            } else {
+                r.min
+            }
+        };
+        self.command = [
+            draw(&c.lin_vel_x_mps),
+            draw(&c.lin_vel_y_mps),
+            draw(&c.ang_vel_yaw_radps),
+        ];
+    }
+
+    /// Overrides the velocity command (base frame: vx, vy m/s; yaw rate rad/s) until the
+    /// next resampling.
+    pub fn set_command(&mut self, command: [f64; 3]) {
+        self.command = command;
+    }
+
+    /// Adds a horizontal velocity change to the base (world frame, m/s).
+    pub fn kick(&mut self, delta_vel_mps: [f64; 2]) {
+        let qvel = self.data.qvel_mut();
+        qvel[0] += delta_vel_mps[0];
+        qvel[1] += delta_vel_mps[1];
+        self.params.kicks.push(Kick {
+            step: self.step,
+            delta_vel_mps,
+        });
+    }
+
+    /// One policy step. `action` has `ACTION_DIM` entries.
+    pub fn step(&mut self, action: &[f32]) -> StepResult {
+        let cfg = &self.shared.cfg.control;
+        let clip = cfg.action_clip as f32;
+        let mut a = [0.0f32; NUM_JOINTS];
+        for j in 0..NUM_JOINTS {
+            a[j] = action[j].clamp(-clip, clip);
+            self.q_des[j] = cfg.default_joint_pos_rad[j] + cfg.action_scale * a[j] as f64;
+        }
+        for _ in 0..cfg.decimation {
+            self.apply_pd();
+            self.data.step();
+        }
+        self.step += 1;
+
+        let rand_cfg = &self.shared.cfg.randomization;
+        if rand_cfg.perturbations.enabled && self.step % self.push_steps == 0 {
+            let amp = self
+                .rng
+                .random_range(0.0..=rand_cfg.perturbations.max_push_mps);
+            let dir = self.rng.random_range(0.0..std::f64::consts::TAU);
+            self.kick([amp * dir.cos(), amp * dir.sin()]);
+        }
+        if self.step % self.command_steps == 0 {
+            self.resample_command();
+        }
+
+        let result = self.evaluate();
+        self.last_action = a;
+        let qvel = self.data.qvel();
+        for j in 0..NUM_JOINTS {
+            self.last_dof_vel[j] = qvel[QVEL_JOINTS + j];
+        }
+        result
+    }
+
+    /// τ = kp (q_des − q) − kd q̇, clipped to the (scaled) torque limits.
+    fn apply_pd(&mut self) {
+        let mut tau = [0.0f64; NUM_JOINTS];
+        {
+            let qpos = self.data.qpos();
+            let qvel = self.data.qvel();
+            for j in 0..NUM_JOINTS {
+                let q = qpos[QPOS_JOINTS + j];
+                let qd = qvel[QVEL_JOINTS + j];
+                let t = self.kp[j] * (self.q_des[j] - q) - self.kd[j] * qd;
+                tau[j] = t.clamp(-self.torque_limit[j], self.torque_limit[j]);
+            }
+        }
+        self.data.ctrl_mut().copy_from_slice(&tau);
+    }
+
+    /// Physics only, holding the default pose with the same PD law: the "raw" loop that
+    /// `sim bench` compares the full env step against.
+    pub fn step_physics_only(&mut self, physics_steps: u32) {
+        for _ in 0..physics_steps {
+            self.apply_pd();
+            self.data.step();
+        }
+    }
+
+    fn base_quat(&self) -> [f64; 4] {
+        let q = self.data.qpos();
+        [q[3], q[4], q[5], q[6]]
+    }
+
+    /// Base linear (world frame) velocity.
+    pub fn base_lin_vel_world(&self) -> [f64; 3] {
+        let v = self.data.qvel();
+        [v[0], v[1], v[2]]
+    }
+
+    /// Base linear and angular velocity in the base frame.
+    pub fn base_velocity_local(&self) -> ([f64; 3], [f64; 3]) {
+        let r = quat_to_mat(&self.base_quat());
+        let v = self.data.qvel();
+        (rotate_inverse(&r, &[v[0], v[1], v[2]]), [v[3], v[4], v[5]])
+    }
+
+    fn evaluate(&self) -> StepResult {
+        let shared = &self.shared;
+        let w = &shared.cfg.rewards;
+        let quat = self.base_quat();
+        let r = quat_to_mat(&quat);
+        let (lin, ang) = self.base_velocity_local();
+        let qpos = self.data.qpos();
+        let qvel = self.data.qvel();
+        let q = &qpos[QPOS_JOINTS..QPOS_JOINTS + NUM_JOINTS];
+        let qd = &qvel[QVEL_JOINTS..QVEL_JOINTS + NUM_JOINTS];
+        let dt = shared.cfg.control.policy_dt_s();
+        let mut acc = [0.0f64; NUM_JOINTS];
+        for j in 0..NUM_JOINTS {
+            acc[j] = (qd[j] - self.last_dof_vel[j]) / dt;
+        }
+        let g = rotate_inverse(&r, &[0.0, 0.0, -1.0]);
+        let terms = [
+            w.tracking_lin_vel
+                * rewards::lin_vel_tracking([self.command[0], self.command[1]], [lin[0], lin[1]]),
+            w.tracking_ang_vel * rewards::ang_vel_tracking(self.command[2], ang[2]),
+            w.dof_pos_limits
+                * rewards::dof_pos_limit_violation(
+                    q,
+                    &shared.layout.joint_ranges,
+                    w.soft_dof_pos_limit,
+                ),
+            w.dof_vel * rewards::squared_norm(qd),
+            w.dof_acc * rewards::squared_norm(&acc),
+            w.base_orientation * (g[0] * g[0] + g[1] * g[1]),
+        ];
+        let mut out = StepResult::default();
+        for (o, t) in out.terms.iter_mut().zip(terms) {
+            *o = t as f32;
+        }
+        out.reward = terms.iter().sum::<f64>() as f32;
+        out.terminated = self.fell();
+        out.timed_out = !out.terminated && self.step >= self.episode_steps;
+        out
+    }
+
+    /// SPEC §2 terminations: low pelvis, large tilt, base contact with the ground.
+    pub fn fell(&self) -> bool {
+        let t = &self.shared.cfg.termination;
+        let qpos = self.data.qpos();
+        let height = qpos[2] - self.terrain_height(qpos[0], qpos[1]);
+        if height < t.min_base_height_m * self.params.scale {
+            return true;
+        }
+        let (roll, pitch) = roll_pitch(&self.base_quat());
+        if roll.abs() > t.max_roll_pitch_rad || pitch.abs() > t.max_roll_pitch_rad {
+            return true;
+        }
+        t.base_contact && self.base_touches_ground()
+    }
+
+    fn base_touches_ground(&self) -> bool {
+        let layout = &self.shared.layout;
+        let geom_body = self.data.model().geom_bodyid();
+        self.data.contact().iter().any(|c| {
+            let (g1, g2) = (c.geom[0] as usize, c.geom[1] as usize);
+            let other = if g1 == layout.floor_geom {
+                g2
+            } else if g2 == layout.floor_geom {
+                g1
+            } else {
+                return false;
+            };
+            let b = geom_body[other] as usize;
+            b == layout.torso_body || b == layout.pelvis_body
+        })
+    }
+
+    /// Terrain height (m) at world (x, y); 0 on the plane.
+    pub fn terrain_height(&self, x: f64, y: f64) -> f64 {
+        self.heightmap.as_ref().map_or(0.0, |m| m.height_at(x, y))
+    }
+
+    /// Pelvis height above the terrain under it (m).
+    pub fn base_height_above_terrain(&self) -> f64 {
+        let q = self.data.qpos();
+        q[2] - self.terrain_height(q[0], q[1])
+    }
+
+    /// Terrain height under each foot (left, right), at the ankle body's xy.
+    pub fn terrain_under_feet(&self) -> [f64; 2] {
+        let l = &self.shared.layout;
+        let xpos = self.data.xpos();
+        [l.left_foot_body, l.right_foot_body].map(|b| self.terrain_height(xpos[b][0], xpos[b][1]))
+    }
+
+    /// Writes the policy (`OBS_DIM`) and privileged (`PRIVILEGED_DIM`) observations.
+    pub fn write_observations(&self, obs: &mut [f32], privileged: &mut [f32]) {
+        let quat = self.base_quat();
+        let r = quat_to_mat(&quat);
+        let g = rotate_inverse(&r, &[0.0, 0.0, -1.0]);
+        let qpos = self.data.qpos();
+        let qvel = self.data.qvel();
+        let q0 = &self.shared.cfg.control.default_joint_pos_rad;
+        let mut i = 0;
+        let mut put = |v: f64| {
+            obs[i] = v as f32;
+            i += 1;
+        };
+        g.iter().for_each(|&v| put(v));
+        (0..NUM_JOINTS).for_each(|j| put(qpos[QPOS_JOINTS + j] - q0[j]));
+        (0..NUM_JOINTS).for_each(|j| put(qvel[QVEL_JOINTS + j]));
+        self.command.iter().for_each(|&v| put(v));
+        self.last_action.iter().for_each(|&v| put(v as f64));
+        debug_assert_eq!(i, OBS_DIM);
+        let (lin, ang) = self.base_velocity_local();
+        for a in 0..3 {
+            privileged[a] = lin[a] as f32;
+            privileged[3 + a] = ang[a] as f32;
+        }
+        privileged[6..].copy_from_slice(&obs[..OBS_DIM]);
+    }
+
+    pub fn params(&self) -> &EpisodeParams {
+        &self.params
+    }
+    pub fn episode(&self) -> u64 {
+        self.episode
+    }
+    pub fn step_in_episode(&self) -> u32 {
+        self.step
+    }
+    pub fn command(&self) -> [f64; 3] {
+        self.command
+    }
+    pub fn data(&self) -> &MjData<Box<MjModel>> {
+        &self.data
+    }
+    /// Mutable access to the MuJoCo data (ray casts, IK, setting states by hand); the env's
+    /// own bookkeeping (command, step counter) is not touched.
+    pub fn data_mut(&mut self) -> &mut MjData<Box<MjModel>> {
+        &mut self.data
+    }
+    pub fn shared(&self) -> &Arc<EnvShared> {
+        &self.shared
+    }
+    /// Current joint torque limits (N·m), after the scale.
+    pub fn torque_limits(&self) -> &[f64; NUM_JOINTS] {
+        &self.torque_limit
+    }
+    /// Current (kp, kd) per joint, after the PD multiplier and the scale.
+    pub fn gains(&self) -> (&[f64; NUM_JOINTS], &[f64; NUM_JOINTS]) {
+        (&self.kp, &self.kd)
+    }
+}
+
+/// Checks a flat action buffer's length.
+pub(crate) fn check_len(what: &str, got: usize, want: usize) -> Result<()> {
+    if got != want {
+        return Err(SimError::Usage(format!(
+            "{what}: expected {want} values, got {got}"
+        )));
+    }
+    Ok(())
+}

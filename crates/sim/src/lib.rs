@@ -1,0 +1,25 @@
+//! drdp-sim: the Unitree H1 in MuJoCo, as the study needs it (SPEC §2–§4).
+//!
+//! - `config`: every number of the task, TOML presets (`configs/env/`).
+//! - `model`: loading and editing Menagerie's H1 through MjSpec; joint order.
+//! - `env`: one environment (PD control, observations, rewards, terminations).
+//! - `randomization`: the five families, sampled per episode.
+//! - `terrain`: procedural height fields and height queries.
+//! - `init_state`: where episodes start (reference-state init hooks in here).
+//! - `vec_env`: many environments in parallel with flat batch buffers.
+pub mod config;
+pub mod env;
+pub mod error;
+pub mod init_state;
+pub mod math;
+pub mod model;
+pub mod randomization;
+pub mod rewards;
+pub mod terrain;
+pub mod vec_env;
+
+pub use config::{Family, SimConfig};
+pub use env::{EnvShared, H1Env, StepResult, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
+pub use error::{Result, SimError};
+pub use model::{default_assets_dir, JOINT_NAMES, NUM_JOINTS};
+pub use vec_env::VecEnv;

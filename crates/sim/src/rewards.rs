@@ -1,0 +1,65 @@
+//! Task and regularization reward terms (SPEC §3), as pure functions of the state. Each term
+//! is returned separately so trainers can log them; `env` weights and sums them.
+
+/// Order of `RewardTerms::values` and of the vector env's `reward_terms` buffer.
+pub const REWARD_TERM_NAMES: [&str; 6] = [
+    "tracking_lin_vel",
+    "tracking_ang_vel",
+    "dof_pos_limits",
+    "dof_vel",
+    "dof_acc",
+    "base_orientation",
+];
+pub const NUM_REWARD_TERMS: usize = REWARD_TERM_NAMES.len();
+
+/// exp(−‖v̂_xy − v_xy‖): paper eq. 1, linear part (unweighted).
+pub fn lin_vel_tracking(cmd_xy: [f64; 2], vel_xy: [f64; 2]) -> f64 {
+    let (dx, dy) = (cmd_xy[0] - vel_xy[0], cmd_xy[1] - vel_xy[1]);
+    (-(dx * dx + dy * dy).sqrt()).exp()
+}
+
+/// exp(−|ω̂ − ω|): paper eq. 1, yaw part (unweighted).
+pub fn ang_vel_tracking(cmd_yaw: f64, yaw_rate: f64) -> f64 {
+    (-(cmd_yaw - yaw_rate).abs()).exp()
+}
+
+/// Σ distance beyond the soft joint limits (rad); soft limits shrink each range about its
+/// middle by `soft`.
+pub fn dof_pos_limit_violation(q: &[f64], ranges: &[[f64; 2]], soft: f64) -> f64 {
+    q.iter()
+        .zip(ranges)
+        .map(|(&q, r)| {
+            let mid = 0.5 * (r[0] + r[1]);
+            let half = 0.5 * (r[1] - r[0]) * soft;
+            let (lo, hi) = (mid - half, mid + half);
+            (lo - q).max(0.0) + (q - hi).max(0.0)
+        })
+        .sum()
+}
+
+pub fn squared_norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tracking_is_one_when_exact_and_decays() {
+        assert_eq!(lin_vel_tracking([0.5, 0.1], [0.5, 0.1]), 1.0);
+        assert!((lin_vel_tracking([1.0, 0.0], [0.0, 0.0]) - (-1.0f64).exp()).abs() < 1e-12);
+        assert!((lin_vel_tracking([0.3, 0.4], [0.0, 0.0]) - (-0.5f64).exp()).abs() < 1e-12);
+        assert!((ang_vel_tracking(1.0, -1.0) - (-2.0f64).exp()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn limit_violation_counts_only_beyond_soft_limits() {
+        let ranges = [[-1.0, 1.0], [0.0, 2.0]];
+        assert_eq!(dof_pos_limit_violation(&[0.0, 1.0], &ranges, 0.9), 0.0);
+        // Soft range of [−1, 1] at 0.9 is [−0.9, 0.9]: 0.95 is 0.05 beyond.
+        let v = dof_pos_limit_violation(&[0.95, -0.1], &ranges, 0.9);
+        // [0, 2] at 0.9 is [0.1, 1.9]: −0.1 is 0.2 beyond.
+        assert!((v - 0.25).abs() < 1e-12, "{v}");
+    }
+}

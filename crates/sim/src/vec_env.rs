@@ -1,0 +1,163 @@
+//! N environments stepped in parallel on a dedicated rayon pool, with auto-reset and flat
+//! `f32` batch buffers ready for a network. Each env owns its model copy, data and RNG
+//! streams, so results are bit-identical for any thread count.
+//!
+//! Buffer layouts (row-major, one row per env, features in SPEC §2 order):
+//! `obs[env][OBS_DIM]`, `privileged[env][PRIVILEGED_DIM]`, `reward[env]`,
+//! `reward_terms[env][NUM_REWARD_TERMS]`, `terminated[env]`, `timed_out[env]` (0/1), and
+//! `terminal_obs` / `terminal_privileged` (same layouts): the last observation of an episode
+//! that ended this step, before the auto-reset overwrote `obs` (for time-out bootstrapping).
+use crate::env::{check_len, EnvShared, H1Env, StepResult, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
+use crate::error::{Result, SimError};
+use crate::randomization::EpisodeParams;
+use crate::rewards::NUM_REWARD_TERMS;
+use rayon::prelude::*;
+use std::sync::Arc;
+
+pub struct VecEnv {
+    envs: Vec<H1Env>,
+    pool: rayon::ThreadPool,
+    pub obs: Vec<f32>,
+    pub privileged: Vec<f32>,
+    pub reward: Vec<f32>,
+    pub reward_terms: Vec<f32>,
+    pub terminated: Vec<u8>,
+    pub timed_out: Vec<u8>,
+    pub terminal_obs: Vec<f32>,
+    pub terminal_privileged: Vec<f32>,
+    /// Parameters of each episode that ended during the last step (env index, params).
+    pub finished_episodes: Vec<(usize, EpisodeParams)>,
+}
+
+impl VecEnv {
+    /// `num_envs` environments with seeds derived from `seed`, stepped on `threads` threads.
+    pub fn new(
+        shared: Arc<EnvShared>,
+        num_envs: usize,
+        seed: u64,
+        threads: usize,
+    ) -> Result<VecEnv> {
+        if num_envs == 0 {
+            return Err(SimError::Usage("num_envs must be ≥ 1".into()));
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads.max(1))
+            .thread_name(|i| format!("drdp-env-{i}"))
+            .build()
+            .map_err(|e| SimError::Usage(format!("cannot start {threads} threads: {e}")))?;
+        let envs: Vec<H1Env> = pool.install(|| {
+            (0..num_envs)
+                .into_par_iter()
+                .map(|i| H1Env::new(Arc::clone(&shared), seed, i as u64))
+                .collect()
+        });
+        let mut v = VecEnv {
+            envs,
+            pool,
+            obs: vec![0.0; num_envs * OBS_DIM],
+            privileged: vec![0.0; num_envs * PRIVILEGED_DIM],
+            reward: vec![0.0; num_envs],
+            reward_terms: vec![0.0; num_envs * NUM_REWARD_TERMS],
+            terminated: vec![0; num_envs],
+            timed_out: vec![0; num_envs],
+            terminal_obs: vec![0.0; num_envs * OBS_DIM],
+            terminal_privileged: vec![0.0; num_envs * PRIVILEGED_DIM],
+            finished_episodes: Vec::new(),
+        };
+        v.write_all_observations();
+        Ok(v)
+    }
+
+    pub fn num_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    pub fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    pub fn env(&self, i: usize) -> &H1Env {
+        &self.envs[i]
+    }
+
+    pub fn env_mut(&mut self, i: usize) -> &mut H1Env {
+        &mut self.envs[i]
+    }
+
+    /// Resets every env to its next episode and refreshes `obs`/`privileged`.
+    pub fn reset_all(&mut self) {
+        self.pool
+            .install(|| self.envs.par_iter_mut().for_each(|e| e.reset()));
+        self.write_all_observations();
+    }
+
+    fn write_all_observations(&mut self) {
+        for (i, e) in self.envs.iter().enumerate() {
+            let (o, p) = (i * OBS_DIM, i * PRIVILEGED_DIM);
+            e.write_observations(
+                &mut self.obs[o..o + OBS_DIM],
+                &mut self.privileged[p..p + PRIVILEGED_DIM],
+            );
+        }
+    }
+
+    /// Steps every env with `actions[env][ACTION_DIM]`; envs that end are reset at once.
+    pub fn step(&mut self, actions: &[f32]) -> Result<()> {
+        check_len("actions", actions.len(), self.envs.len() * ACTION_DIM)?;
+        let Self {
+            envs,
+            pool,
+            obs,
+            privileged,
+            terminal_obs,
+            terminal_privileged,
+            ..
+        } = self;
+        let results: Vec<(StepResult, Option<EpisodeParams>)> = pool.install(|| {
+            envs.par_iter_mut()
+                .zip(actions.par_chunks(ACTION_DIM))
+                .zip(obs.par_chunks_mut(OBS_DIM))
+                .zip(privileged.par_chunks_mut(PRIVILEGED_DIM))
+                .zip(terminal_obs.par_chunks_mut(OBS_DIM))
+                .zip(terminal_privileged.par_chunks_mut(PRIVILEGED_DIM))
+                .map(|(((((env, a), o), p), to), tp)| {
+                    let r = env.step(a);
+                    let mut ended = None;
+                    if r.done() {
+                        env.write_observations(to, tp);
+                        ended = Some(env.params().clone());
+                        env.reset();
+                    }
+                    env.write_observations(o, p);
+                    (r, ended)
+                })
+                .collect()
+        });
+        self.finished_episodes.clear();
+        for (i, (r, ended)) in results.into_iter().enumerate() {
+            self.reward[i] = r.reward;
+            self.reward_terms[i * NUM_REWARD_TERMS..(i + 1) * NUM_REWARD_TERMS]
+                .copy_from_slice(&r.terms);
+            self.terminated[i] = r.terminated as u8;
+            self.timed_out[i] = r.timed_out as u8;
+            if let Some(p) = ended {
+                self.finished_episodes.push((i, p));
+            }
+        }
+        Ok(())
+    }
+
+    /// The bare physics loop of `sim bench`: for `policy_steps` rounds, `decimation` mj_steps
+    /// per env on the same pool (same interleaving, so the same cache behaviour as `step`),
+    /// PD holding the default pose, no observations, rewards or resets.
+    pub fn step_physics_only(&mut self, policy_steps: u32) {
+        let envs = &mut self.envs;
+        let decimation = envs[0].shared().cfg.control.decimation;
+        for _ in 0..policy_steps {
+            self.pool.install(|| {
+                envs.par_iter_mut()
+                    .for_each(|e| e.step_physics_only(decimation))
+            });
+        }
+    }
+}

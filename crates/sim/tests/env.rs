@@ -1,0 +1,318 @@
+//! Behaviour of the H1 environment against the real model: facts, standing, kicks,
+//! randomization ranges, scale, terrain queries, determinism, config errors.
+use drdp_sim::config::{Family, Range};
+use drdp_sim::model::{self, menagerie_torque_limits, Ground, H1Layout};
+use drdp_sim::*;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+use std::sync::Arc;
+
+fn config(families: &[Family]) -> SimConfig {
+    let mut cfg = SimConfig::default();
+    cfg.randomization.only(families);
+    cfg
+}
+
+fn shared(cfg: SimConfig) -> Arc<EnvShared> {
+    EnvShared::new(cfg, &default_assets_dir()).expect("H1 model (run `make deps`)")
+}
+
+#[test]
+fn model_facts_match_spec() {
+    let cfg = SimConfig::default();
+    let h1 = model::build_model(&default_assets_dir(), 1.0, &Ground::Plane, &cfg).unwrap();
+    let layout = H1Layout::from_model(&h1.model).unwrap();
+    assert_eq!((layout.nq, layout.nv, layout.nu), (26, 25, 19));
+    let mass = model::total_mass(&h1.model);
+    assert!((mass - 51.4).abs() < 0.1, "total mass {mass}");
+    // Joint order: each actuated joint sits at qpos 7 + i in SPEC order (checked by
+    // H1Layout::from_model, which fails otherwise) and its name is as in SPEC.
+    assert_eq!(JOINT_NAMES[3], "left_knee");
+    assert_eq!(JOINT_NAMES[10], "torso");
+    assert_eq!(JOINT_NAMES[18], "right_elbow");
+    // Our torque limits are Menagerie's ctrlrange.
+    let ctrl = model::menagerie_ctrlrange(&default_assets_dir()).unwrap();
+    for (i, lim) in menagerie_torque_limits().iter().enumerate() {
+        assert_eq!(ctrl[i], [-lim, *lim], "joint {}", JOINT_NAMES[i]);
+    }
+    assert_eq!(h1.model.opt().timestep, 0.005);
+}
+
+#[test]
+fn zero_action_stands_ten_seconds_on_flat_ground() {
+    let s = shared(config(&[]));
+    let mut env = H1Env::new(s, 0, 0);
+    let a = [0.0f32; ACTION_DIM];
+    for step in 0..500 {
+        let r = env.step(&a);
+        assert!(!r.terminated, "fell at step {step}");
+    }
+    let h = env.base_height_above_terrain();
+    assert!(h > 0.9, "pelvis at {h} m");
+}
+
+#[test]
+fn observations_have_the_spec_layout() {
+    let s = shared(config(&[]));
+    let mut venv = VecEnv::new(s, 2, 1, 1).unwrap();
+    venv.env_mut(0).set_command([0.5, -0.2, 0.3]);
+    venv.step(&vec![0.3f32; 2 * ACTION_DIM]).unwrap();
+    let obs = &venv.obs[..OBS_DIM];
+    let privileged = &venv.privileged[..PRIVILEGED_DIM];
+    // Standing: gravity points down in the base frame.
+    assert!(obs[2] < -0.95, "projected gravity z {}", obs[2]);
+    // Command and previous action are where SPEC §2 puts them.
+    assert_eq!(&obs[41..44], &[0.5, -0.2, 0.3]);
+    assert!(obs[44..63].iter().all(|&a| a == 0.3));
+    // The privileged observation ends with the policy observation.
+    assert_eq!(&privileged[6..], obs);
+    let (lin, _) = venv.env(0).base_velocity_local();
+    assert_eq!(privileged[0], lin[0] as f32);
+}
+
+#[test]
+fn a_kick_changes_base_velocity_by_the_sampled_amount() {
+    let mut cfg = config(&[Family::Perturbations]);
+    cfg.randomization.perturbations.interval_s = 0.02; // a kick every policy step
+    let s = shared(cfg);
+    let mut env = H1Env::new(s, 7, 0);
+    let a = [0.0f32; ACTION_DIM];
+    for _ in 0..5 {
+        env.step(&a);
+    }
+    // The kick lands after the physics of a step: compare with the velocity just before it.
+    let before = env.base_lin_vel_world();
+    env.kick([0.3, -0.4]);
+    let after = env.base_lin_vel_world();
+    assert!(
+        (after[0] - before[0] - 0.3).abs() < 1e-12 && (after[1] - before[1] + 0.4).abs() < 1e-12
+    );
+    // Scheduled kicks are recorded with amplitudes within U(0, 0.6).
+    env.step(&a);
+    let kicks = &env.params().kicks;
+    assert!(kicks.len() >= 6, "{} kicks", kicks.len());
+    for k in kicks {
+        let amp = (k.delta_vel_mps[0].powi(2) + k.delta_vel_mps[1].powi(2)).sqrt();
+        assert!(amp <= 0.6 + 1e-12, "{amp}");
+    }
+}
+
+#[test]
+fn dynamics_parameters_stay_in_range_and_cover_it() {
+    let cfg = config(&[Family::Dynamics]);
+    let d = cfg.randomization.dynamics.clone();
+    let s = shared(cfg);
+    let mut env = H1Env::new(s, 11, 0);
+    let mut seen: Vec<(&str, Range, f64, f64)> = vec![
+        ("friction", d.friction, f64::MAX, f64::MIN),
+        (
+            "added_base_mass_kg",
+            d.added_base_mass_kg,
+            f64::MAX,
+            f64::MIN,
+        ),
+        ("link_mass_mult", d.link_mass_mult, f64::MAX, f64::MIN),
+        ("kp_mult", d.pd_gain_mult, f64::MAX, f64::MIN),
+        ("kd_mult", d.pd_gain_mult, f64::MAX, f64::MIN),
+        (
+            "com_displacement_m",
+            d.com_displacement_m,
+            f64::MAX,
+            f64::MIN,
+        ),
+        ("joint_friction", d.joint_friction, f64::MAX, f64::MIN),
+        ("joint_damping", d.joint_damping, f64::MAX, f64::MIN),
+    ];
+    let nominal_mass = model::total_mass(&env.shared().models[0].model);
+    for _ in 0..1000 {
+        env.reset();
+        let p = env.params().dynamics.clone().expect("dynamics on");
+        let values: [Vec<f64>; 8] = [
+            vec![p.friction_mult],
+            vec![p.added_base_mass_kg],
+            p.link_mass_mult[1..].to_vec(),
+            vec![p.kp_mult],
+            vec![p.kd_mult],
+            p.com_displacement_m.to_vec(),
+            vec![p.joint_friction],
+            vec![p.joint_damping],
+        ];
+        for (s, vs) in seen.iter_mut().zip(values) {
+            for v in vs {
+                assert!(s.1.contains(v), "{} = {v} outside {:?}", s.0, s.1);
+                s.2 = s.2.min(v);
+                s.3 = s.3.max(v);
+            }
+        }
+        // The values reach the model the physics uses.
+        let m = env.data().model();
+        assert!((m.dof_damping()[6] - p.joint_damping).abs() < 1e-12);
+        assert!((m.dof_frictionloss()[24] - p.joint_friction).abs() < 1e-12);
+        let (kp, _) = env.gains();
+        let (kp0, _) = env.shared().cfg.control.gains.per_joint();
+        assert!((kp[3] - kp0[3] * p.kp_mult).abs() < 1e-9);
+        let mass = model::total_mass(m);
+        assert!((mass - nominal_mass).abs() < 0.2 * nominal_mass + 2.0);
+    }
+    for (name, r, lo, hi) in seen {
+        let span = r.max - r.min;
+        assert!(
+            lo < r.min + 0.05 * span && hi > r.max - 0.05 * span,
+            "{name}: saw [{lo}, {hi}] of {r:?}"
+        );
+    }
+}
+
+#[test]
+fn scale_multiplies_mass_by_k_cubed_and_limits_by_k4() {
+    let mut cfg = config(&[Family::Scale]);
+    cfg.randomization.scale.values = vec![0.8, 1.0, 1.2];
+    let s = shared(cfg);
+    let base =
+        model::total_mass(&s.models[s.models.iter().position(|m| m.scale == 1.0).unwrap()].model);
+    for m in &s.models {
+        let ratio = model::total_mass(&m.model) / base;
+        assert!(
+            (ratio / m.scale.powi(3) - 1.0).abs() < 0.01,
+            "k {}: mass ratio {ratio}",
+            m.scale
+        );
+    }
+    let mut env = H1Env::new(s, 3, 0);
+    let mut scales_seen = std::collections::BTreeSet::new();
+    for _ in 0..30 {
+        env.reset();
+        let k = env.params().scale;
+        scales_seen.insert((k * 10.0).round() as i64);
+        let lim = env.torque_limits()[3];
+        assert!((lim - 300.0 * k.powi(4)).abs() < 1e-9);
+        // Lengths ×k: the standing pelvis height scales with the body.
+        let h = env.base_height_above_terrain();
+        assert!((h / k - 0.976).abs() < 0.02, "k {k}: pelvis at {h}");
+        let mass = model::total_mass(env.data().model());
+        assert!((mass / base / k.powi(3) - 1.0).abs() < 0.01);
+    }
+    assert_eq!(scales_seen.len(), 3);
+}
+
+#[test]
+fn terrain_height_queries_match_mujoco_ray_casts() {
+    let s = shared(config(&[Family::Terrain]));
+    let t = s.cfg.randomization.terrain.clone();
+    let mut env = H1Env::new(s, 5, 0);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let floor = env.shared().layout.floor_geom;
+    for episode in 0..3 {
+        if episode > 0 {
+            env.reset();
+        }
+        let mut max_err: f64 = 0.0;
+        for _ in 0..300 {
+            let x = rng.random_range(-19.5..19.5);
+            let y = rng.random_range(-19.5..19.5);
+            let ours = env.terrain_height(x, y);
+            assert!(ours.abs() <= t.max_height_m + 1e-9);
+            let (geom, dist) =
+                env.data_mut()
+                    .ray(&[x, y, 5.0], &[0.0, 0.0, -1.0], None, true, Some(1), None);
+            if geom != Some(floor) {
+                continue; // the robot is in the way
+            }
+            max_err = max_err.max((5.0 - dist - ours).abs());
+        }
+        assert!(
+            max_err < 1e-4,
+            "episode {episode}: height query off by {max_err} m"
+        );
+    }
+    // The robot stands on the terrain: feet rest at the height under them.
+    let under = env.terrain_under_feet();
+    let h = env.base_height_above_terrain();
+    assert!(
+        h > 0.85 && h < 1.2,
+        "pelvis {h} m above terrain (feet over {under:?})"
+    );
+}
+
+#[test]
+fn results_are_identical_for_one_and_two_threads() {
+    let run = |threads: usize| {
+        let s = shared(config(&Family::ALL));
+        let mut venv = VecEnv::new(s, 6, 42, threads).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut trace = Vec::new();
+        for _ in 0..150 {
+            let actions: Vec<f32> = (0..6 * ACTION_DIM)
+                .map(|_| rng.random_range(-0.5..0.5))
+                .collect();
+            venv.step(&actions).unwrap();
+            trace.extend_from_slice(&venv.obs);
+            trace.extend_from_slice(&venv.reward);
+            trace.extend(venv.terminated.iter().map(|&t| t as f32));
+        }
+        let params: Vec<_> = (0..6).map(|i| venv.env(i).params().clone()).collect();
+        (trace, params)
+    };
+    let (a, pa) = run(1);
+    let (b, pb) = run(2);
+    assert_eq!(pa, pb);
+    assert!(
+        a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()),
+        "traces differ"
+    );
+}
+
+#[test]
+fn episodes_end_and_auto_reset_with_terminal_observations() {
+    let mut cfg = config(&[]);
+    cfg.episode.length_s = 0.2; // 10 steps
+    let s = shared(cfg);
+    let mut venv = VecEnv::new(s, 2, 0, 1).unwrap();
+    let a = vec![0.0f32; 2 * ACTION_DIM];
+    for _ in 0..9 {
+        venv.step(&a).unwrap();
+        assert_eq!(venv.timed_out, vec![0, 0]);
+    }
+    venv.step(&a).unwrap();
+    assert_eq!(venv.timed_out, vec![1, 1]);
+    assert_eq!(venv.terminated, vec![0, 0]);
+    assert_eq!(venv.finished_episodes.len(), 2);
+    assert_eq!(venv.env(0).episode(), 1);
+    assert_eq!(venv.env(0).step_in_episode(), 0);
+    // The terminal observation holds the last action; the fresh one starts from zero.
+    assert_ne!(&venv.terminal_obs[..OBS_DIM], &venv.obs[..OBS_DIM]);
+    // A huge action throws the robot over: a true termination.
+    let mut venv = VecEnv::new(shared(config(&[])), 1, 0, 1).unwrap();
+    let mut ended = false;
+    for _ in 0..200 {
+        venv.step(&[3.0f32; ACTION_DIM]).unwrap();
+        if venv.terminated[0] == 1 {
+            ended = true;
+            break;
+        }
+    }
+    assert!(ended, "a wild action should make the robot fall");
+}
+
+#[test]
+fn config_errors_name_the_key() {
+    let missing = EnvShared::new(SimConfig::default(), Path::new("/nonexistent/unitree_h1"));
+    let e = missing.err().expect("must fail").to_string();
+    assert!(
+        e.contains("/nonexistent/unitree_h1") && e.contains("make deps"),
+        "{e}"
+    );
+    let e = Family::parse_list("dynamics,wind").unwrap_err().to_string();
+    assert!(e.contains("wind"), "{e}");
+    let e = SimConfig::from_toml_str("[randomization.scale]\nvalues = []\n", Path::new("s.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("randomization.scale.values"), "{e}");
+    let e = VecEnv::new(shared(config(&[])), 1, 0, 1)
+        .unwrap()
+        .step(&[0.0; 3])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("expected 19"), "{e}");
+}
