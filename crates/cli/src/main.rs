@@ -1,5 +1,6 @@
 //! The `drdp` binary: parses arguments and calls the library crates. Progress and logs go to
 //! stderr; with `--json`, a single JSON object goes to stdout.
+mod motions_cmd;
 mod sim_cmd;
 
 use clap::{Parser, Subcommand};
@@ -22,6 +23,11 @@ enum Command {
         #[command(subcommand)]
         command: sim_cmd::SimCommand,
     },
+    /// Reference motions: synthesize, retarget BVH mocap, inspect clips.
+    Motions {
+        #[command(subcommand)]
+        command: motions_cmd::MotionsCommand,
+    },
 }
 
 fn main() {
@@ -35,6 +41,7 @@ fn main() {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Sim { command } => sim_cmd::run(command),
+        Command::Motions { command } => motions_cmd::run(command),
     };
     if let Err(e) = result {
         // One line: what failed and why, from the outermost context inwards.

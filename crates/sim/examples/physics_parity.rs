@@ -8,7 +8,8 @@ use mujoco_rs::prelude::*;
 
 fn main() {
     let cfg = SimConfig::default();
-    let h1 = build_model(&default_assets_dir(), 1.0, &Ground::Plane, &cfg).expect("run `make deps`");
+    let h1 =
+        build_model(&default_assets_dir(), 1.0, &Ground::Plane, &cfg).expect("run `make deps`");
     let mut data = MjData::new(&h1.model);
     data.qpos_mut()[2] = 1.0;
     for (j, q) in cfg.control.default_joint_pos_rad.iter().enumerate() {

@@ -1,0 +1,192 @@
+//! `drdp motions …`: synthesize the reference set, retarget BVH mocap, inspect clips.
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use drdp_motion::bvh::{self, BvhImportConfig};
+use drdp_motion::{default_reference_set, Clip, GaitParams, IkConfig, Retargeter};
+use drdp_sim::default_assets_dir;
+use serde_json::json;
+use std::path::PathBuf;
+
+#[derive(Subcommand)]
+pub enum MotionsCommand {
+    /// Synthesize and retarget the reference clips (forward, backward, sideways, turns,
+    /// circles, figure-8, standing) into DIR as .npz.
+    Synth(SynthArgs),
+    /// Retarget a BVH mocap file (CMU or LAFAN1 skeleton) to an H1 clip.
+    Retarget(RetargetArgs),
+    /// Summarize a clip file.
+    Inspect(InspectArgs),
+}
+
+#[derive(Args)]
+pub struct SynthArgs {
+    #[arg(long)]
+    out: PathBuf,
+    /// Gait parameters (TOML, drdp_motion::GaitParams); default: H1-scaled walking.
+    #[arg(long)]
+    params: Option<PathBuf>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long)]
+    assets: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct RetargetArgs {
+    /// The .bvh file.
+    file: PathBuf,
+    #[arg(long)]
+    out: PathBuf,
+    /// Import settings (TOML: unit_scale_m, y_up, skeleton = "cmu" | "lafan1", [joint_map], fps).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Skeleton naming, when no --config: cmu or lafan1.
+    #[arg(long, default_value = "cmu")]
+    skeleton: String,
+    #[arg(long)]
+    assets: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct InspectArgs {
+    file: PathBuf,
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(cmd: MotionsCommand) -> Result<()> {
+    match cmd {
+        MotionsCommand::Synth(a) => synth(a),
+        MotionsCommand::Retarget(a) => retarget(a),
+        MotionsCommand::Inspect(a) => inspect(a),
+    }
+}
+
+fn synth(a: SynthArgs) -> Result<()> {
+    let params = match &a.params {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            toml::from_str::<GaitParams>(&text).map_err(|e| {
+                anyhow::anyhow!(
+                    "{}: {}",
+                    p.display(),
+                    e.to_string().trim().replace('\n', " ")
+                )
+            })?
+        }
+        None => GaitParams::default(),
+    };
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let assets = a.assets.unwrap_or_else(default_assets_dir);
+    let set = default_reference_set(&assets, &params, a.seed)?;
+    let mut clips = Vec::new();
+    for (clip, report) in &set {
+        let path = a.out.join(format!("{}.npz", clip.name));
+        clip.save(&path)?;
+        clips.push(json!({
+            "name": clip.name, "frames": report.frames, "file": path,
+            "mean_keypoint_error_m": report.mean_keypoint_error_m,
+            "max_keypoint_error_m": report.max_keypoint_error_m,
+            "max_foot_penetration_m": report.max_foot_penetration_m,
+            "mean_root_speed_mps": clip.mean_root_speed(),
+        }));
+        if !a.json {
+            println!(
+                "{:<22} {:>4} frames  keypoint error mean {:.2} cm, max {:.2} cm  speed {:.2} m/s",
+                clip.name,
+                report.frames,
+                100.0 * report.mean_keypoint_error_m,
+                100.0 * report.max_keypoint_error_m,
+                clip.mean_root_speed()
+            );
+        }
+    }
+    std::fs::write(
+        a.out.join("gait_params.toml"),
+        toml::to_string_pretty(&params)?,
+    )?;
+    if a.json {
+        println!(
+            "{}",
+            json!({ "out": a.out, "seed": a.seed, "clips": clips })
+        );
+    } else {
+        println!("wrote {} clips to {}", set.len(), a.out.display());
+    }
+    Ok(())
+}
+
+fn retarget(a: RetargetArgs) -> Result<()> {
+    let cfg = match &a.config {
+        Some(p) => BvhImportConfig::from_file(p)?,
+        None => BvhImportConfig {
+            skeleton: a.skeleton.clone(),
+            ..BvhImportConfig::default()
+        },
+    };
+    let traj = bvh::import(&a.file, &cfg)?;
+    let assets = a.assets.unwrap_or_else(default_assets_dir);
+    let mut rt = Retargeter::new(&assets, IkConfig::default())?;
+    let name = a
+        .file
+        .file_stem()
+        .map_or("clip".into(), |s| s.to_string_lossy().into_owned());
+    let (clip, report) = rt.retarget(&name, &traj)?;
+    clip.save(&a.out)?;
+    if a.json {
+        println!(
+            "{}",
+            json!({
+                "file": a.file, "out": a.out, "frames": report.frames,
+                "mean_keypoint_error_m": report.mean_keypoint_error_m,
+                "max_keypoint_error_m": report.max_keypoint_error_m,
+                "max_foot_penetration_m": report.max_foot_penetration_m,
+                "max_error_by_keypoint_m": report.max_error_by_keypoint.iter().map(|(k, e)| (k.clone(), *e)).collect::<std::collections::BTreeMap<_, _>>(),
+            })
+        );
+    } else {
+        println!(
+            "{} → {}: {} frames, keypoint error mean {:.2} cm, max {:.2} cm",
+            a.file.display(),
+            a.out.display(),
+            report.frames,
+            100.0 * report.mean_keypoint_error_m,
+            100.0 * report.max_keypoint_error_m
+        );
+    }
+    Ok(())
+}
+
+fn inspect(a: InspectArgs) -> Result<()> {
+    let clip = Clip::load(&a.file)?;
+    let first = clip.root_pos[0];
+    let last = clip.root_pos[clip.frames() - 1];
+    let out = json!({
+        "name": clip.name, "frames": clip.frames(), "fps": clip.fps, "duration_s": clip.duration_s(),
+        "mean_root_speed_mps": clip.mean_root_speed(),
+        "root_start": first, "root_end": last,
+        "keypoints": clip.keypoints.as_ref().map(|k| k.tracks.iter().map(|t| t.keypoint.name()).collect::<Vec<_>>()),
+    });
+    if a.json {
+        println!("{out}");
+    } else {
+        println!(
+            "{} — {} frames at {} Hz ({:.2} s), mean root speed {:.3} m/s",
+            clip.name,
+            clip.frames(),
+            clip.fps,
+            clip.duration_s(),
+            clip.mean_root_speed()
+        );
+        println!(
+            "root from [{:.2}, {:.2}, {:.2}] to [{:.2}, {:.2}, {:.2}]",
+            first[0], first[1], first[2], last[0], last[1], last[2]
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,55 @@
+//! AMP features: the one function mapping a simulator state to the discriminator's per-frame
+//! features, used both on the live simulation and on clip frames (so the two agree exactly).
+//!
+//! Layout (`AMP_FEATURE_DIM` = 57): joint positions 19, joint velocities 19, base linear
+//! velocity 3 and angular velocity 3 (base frame), base height above the terrain 1, then left
+//! foot, right foot, left hand, right hand positions relative to the base, in the base frame
+//! (4 × 3).
+use crate::h1_points::{world_point, HAND_OFFSET};
+use drdp_sim::math::{quat_to_mat, rotate_inverse};
+use drdp_sim::model::{H1Layout, QPOS_JOINTS, QVEL_JOINTS};
+use drdp_sim::NUM_JOINTS;
+use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::mj_model::traits::ModelType;
+
+pub const AMP_FEATURE_DIM: usize = 57;
+
+/// Writes the features of `data`'s state into `out`. Body positions are read from
+/// `data.xpos`, so kinematics must be current for qpos (call `data.kinematics()` after
+/// setting a state or after `mj_step`, whose xpos lag one integration step).
+pub fn amp_features<M: ModelType>(
+    data: &MjData<M>,
+    layout: &H1Layout,
+    terrain_height_m: f64,
+    out: &mut [f32],
+) {
+    debug_assert_eq!(out.len(), AMP_FEATURE_DIM);
+    let qpos = data.qpos();
+    let qvel = data.qvel();
+    let quat = [qpos[3], qpos[4], qpos[5], qpos[6]];
+    let r = quat_to_mat(&quat);
+    let mut i = 0;
+    let mut put = |v: f64| {
+        out[i] = v as f32;
+        i += 1;
+    };
+    (0..NUM_JOINTS).for_each(|j| put(qpos[QPOS_JOINTS + j]));
+    (0..NUM_JOINTS).for_each(|j| put(qvel[QVEL_JOINTS + j]));
+    rotate_inverse(&r, &[qvel[0], qvel[1], qvel[2]])
+        .iter()
+        .for_each(|&v| put(v));
+    (3..6).for_each(|k| put(qvel[k]));
+    put(qpos[2] - terrain_height_m);
+    let base = [qpos[0], qpos[1], qpos[2]];
+    for (body, local) in [
+        (layout.left_foot_body, [0.0; 3]),
+        (layout.right_foot_body, [0.0; 3]),
+        (layout.left_hand_body, HAND_OFFSET),
+        (layout.right_hand_body, HAND_OFFSET),
+    ] {
+        let p = world_point(data, body, &local);
+        let rel = rotate_inverse(&r, &[p[0] - base[0], p[1] - base[1], p[2] - base[2]]);
+        rel.iter().for_each(|&v| put(v));
+    }
+    debug_assert_eq!(i, AMP_FEATURE_DIM);
+}

@@ -1,0 +1,175 @@
+//! The motion library: reference clips with per-clip weights, their AMP features precomputed,
+//! sampling of (s, s′) transition pairs for the discriminator, and reference-state init for
+//! the simulator (it implements `drdp_sim::init_state::InitStateSource`).
+use crate::amp::{amp_features, AMP_FEATURE_DIM};
+use crate::clip::Clip;
+use crate::error::{MotionError, Result};
+use drdp_sim::init_state::{InitState, InitStateSource};
+use drdp_sim::math::{quat_from_yaw, quat_mul, yaw};
+use drdp_sim::model::{build_model, Ground, H1Layout};
+use drdp_sim::SimConfig;
+use mujoco_rs::prelude::*;
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use std::path::Path;
+
+pub struct MotionLibrary {
+    clips: Vec<Clip>,
+    /// Cumulative normalized weights, for sampling a clip.
+    cumulative: Vec<f64>,
+    /// Per clip, per frame: the AMP features (row-major, `AMP_FEATURE_DIM` per frame).
+    features: Vec<Vec<f32>>,
+}
+
+impl MotionLibrary {
+    /// Builds the library; `weights` (one per clip, ≥ 0, not all 0) default to equal.
+    pub fn new(
+        clips: Vec<Clip>,
+        weights: Option<Vec<f64>>,
+        assets: &Path,
+    ) -> Result<MotionLibrary> {
+        if clips.is_empty() {
+            return Err(MotionError::Invalid(
+                "the motion library needs at least one clip".into(),
+            ));
+        }
+        let weights = weights.unwrap_or_else(|| vec![1.0; clips.len()]);
+        if weights.len() != clips.len() || weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) {
+            return Err(MotionError::Invalid(format!(
+                "clip weights: need {} non-negative numbers, got {weights:?}",
+                clips.len()
+            )));
+        }
+        let total: f64 = weights.iter().sum();
+        if total <= 0.0 {
+            return Err(MotionError::Invalid(
+                "clip weights: at least one must be > 0".into(),
+            ));
+        }
+        for c in &clips {
+            if c.frames() < 2 {
+                return Err(MotionError::Invalid(format!(
+                    "clip `{}` has fewer than 2 frames",
+                    c.name
+                )));
+            }
+        }
+        let mut acc = 0.0;
+        let cumulative = weights
+            .iter()
+            .map(|w| {
+                acc += w / total;
+                acc
+            })
+            .collect();
+        let h1 = build_model(assets, 1.0, &Ground::Plane, &SimConfig::default())?;
+        let layout = H1Layout::from_model(&h1.model)?;
+        let mut data = MjData::new(Box::new(h1.model));
+        let features = clips
+            .iter()
+            .map(|c| {
+                let mut f = vec![0.0f32; c.frames() * AMP_FEATURE_DIM];
+                for i in 0..c.frames() {
+                    let (qpos, qvel) = c.qpos_qvel(i);
+                    data.qpos_mut().copy_from_slice(&qpos);
+                    data.qvel_mut().copy_from_slice(&qvel);
+                    data.kinematics();
+                    amp_features(
+                        &data,
+                        &layout,
+                        0.0,
+                        &mut f[i * AMP_FEATURE_DIM..(i + 1) * AMP_FEATURE_DIM],
+                    );
+                }
+                f
+            })
+            .collect();
+        Ok(MotionLibrary {
+            clips,
+            cumulative,
+            features,
+        })
+    }
+
+    /// Loads every `.npz` clip of `dir` (sorted by file name), equal weights.
+    pub fn from_dir(dir: &Path, assets: &Path) -> Result<MotionLibrary> {
+        let clips = load_clip_dir(dir)?;
+        MotionLibrary::new(clips, None, assets)
+    }
+
+    pub fn clips(&self) -> &[Clip] {
+        &self.clips
+    }
+
+    /// AMP features of frame `frame` of clip `clip`.
+    pub fn frame_features(&self, clip: usize, frame: usize) -> &[f32] {
+        &self.features[clip][frame * AMP_FEATURE_DIM..(frame + 1) * AMP_FEATURE_DIM]
+    }
+
+    fn sample_clip(&self, rng: &mut impl Rng) -> usize {
+        let u: f64 = rng.random();
+        self.cumulative
+            .iter()
+            .position(|&c| u < c)
+            .unwrap_or(self.clips.len() - 1)
+    }
+
+    /// Fills `out` (n × 2 × `AMP_FEATURE_DIM`) with n expert transitions (s, s′), consecutive
+    /// frames of weighted-random clips.
+    pub fn sample_transitions(&self, rng: &mut impl Rng, out: &mut [f32]) {
+        let pair = 2 * AMP_FEATURE_DIM;
+        for chunk in out.chunks_mut(pair) {
+            let c = self.sample_clip(rng);
+            let frame = rng.random_range(0..self.clips[c].frames() - 1);
+            chunk[..AMP_FEATURE_DIM].copy_from_slice(self.frame_features(c, frame));
+            chunk[AMP_FEATURE_DIM..].copy_from_slice(self.frame_features(c, frame + 1));
+        }
+    }
+}
+
+impl InitStateSource for MotionLibrary {
+    /// A random frame of a weighted-random clip, heading removed (the env adds its own).
+    fn sample(&self, rng: &mut ChaCha8Rng) -> InitState {
+        let c = self.sample_clip(rng);
+        let clip = &self.clips[c];
+        let f = rng.random_range(0..clip.frames());
+        let q = clip.root_quat[f];
+        let unyaw = quat_from_yaw(-yaw(&q));
+        let v = clip.root_lin_vel[f];
+        let (s, co) = (-yaw(&q)).sin_cos();
+        InitState {
+            root_quat: quat_mul(&unyaw, &q),
+            root_lin_vel: [co * v[0] - s * v[1], s * v[0] + co * v[1], v[2]],
+            root_ang_vel: clip.root_ang_vel[f],
+            joint_pos: clip.joint_pos[f],
+            joint_vel: clip.joint_vel[f],
+            source: clip.name.clone(),
+            frame: f,
+        }
+    }
+}
+
+/// Every `.npz` clip in `dir`, sorted by file name.
+pub fn load_clip_dir(dir: &Path) -> Result<Vec<Clip>> {
+    let entries = std::fs::read_dir(dir).map_err(|e| MotionError::Io {
+        path: dir.to_path_buf(),
+        message: format!("cannot list clips: {e}"),
+    })?;
+    let mut paths: Vec<_> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "npz"))
+        .collect();
+    paths.sort();
+    if paths.is_empty() {
+        return Err(MotionError::Io {
+            path: dir.to_path_buf(),
+            message: "holds no .npz clips".into(),
+        });
+    }
+    paths.iter().map(|p| Clip::load(p)).collect()
+}
+
+/// The shipped reference set: `models/motions/` of this checkout (`drdp motions synth` output).
+pub fn default_clips_dir() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/motions")
+}

@@ -1,0 +1,381 @@
+//! Reference motions end to end on the real H1 model: synthesized clips retarget within
+//! tolerance, IK round trips, AMP features agree between simulator and clips, BVH import,
+//! and reference-state init through the simulator.
+use drdp_motion::bvh::{self, Bvh, BvhImportConfig};
+use drdp_motion::*;
+use drdp_sim::config::Family;
+use drdp_sim::model::QPOS_JOINTS;
+use drdp_sim::{default_assets_dir, EnvShared, H1Env, SimConfig, NUM_JOINTS};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, OnceLock};
+
+fn reference_set() -> &'static Vec<(Clip, RetargetReport)> {
+    static SET: OnceLock<Vec<(Clip, RetargetReport)>> = OnceLock::new();
+    SET.get_or_init(|| {
+        default_reference_set(&default_assets_dir(), &GaitParams::default(), 0).unwrap()
+    })
+}
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
+}
+
+#[test]
+fn synthesized_clips_retarget_within_tolerance() {
+    let set = reference_set();
+    assert_eq!(set.len(), 10);
+    let rt = Retargeter::new(&default_assets_dir(), IkConfig::default()).unwrap();
+    let ranges = rt.layout().joint_ranges;
+    for (clip, r) in set {
+        assert_eq!(r.frames, 501, "{}", clip.name);
+        assert!(
+            r.mean_keypoint_error_m <= 0.02,
+            "{}: mean error {}",
+            clip.name,
+            r.mean_keypoint_error_m
+        );
+        assert!(
+            r.max_keypoint_error_m <= 0.05,
+            "{}: max error {}",
+            clip.name,
+            r.max_keypoint_error_m
+        );
+        assert!(
+            r.max_foot_penetration_m <= 0.01,
+            "{}: feet {} m into the floor",
+            clip.name,
+            r.max_foot_penetration_m
+        );
+        for q in &clip.joint_pos {
+            for j in 0..NUM_JOINTS {
+                assert!(
+                    q[j] >= ranges[j][0] - 1e-9 && q[j] <= ranges[j][1] + 1e-9,
+                    "{}: joint {j} at {}",
+                    clip.name,
+                    q[j]
+                );
+            }
+        }
+    }
+    let forward = &set
+        .iter()
+        .find(|(c, _)| c.name == "walk_forward")
+        .unwrap()
+        .0;
+    let speed = forward.mean_root_speed();
+    assert!(
+        (speed / GaitParams::default().speed_mps - 1.0).abs() <= 0.1,
+        "forward speed {speed}"
+    );
+    let stand = &set.iter().find(|(c, _)| c.name == "stand").unwrap().0;
+    assert!(stand.mean_root_speed() < 1e-6);
+}
+
+#[test]
+fn ik_round_trip_recovers_poses() {
+    let mut rt = Retargeter::new(&default_assets_dir(), IkConfig::default()).unwrap();
+    let ranges = rt.layout().joint_ranges;
+    let pose = SimConfig::default().control.default_joint_pos_rad;
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let amp: Vec<f64> = (0..NUM_JOINTS)
+        .map(|_| rng.random_range(0.05..0.3))
+        .collect();
+    let phase: Vec<f64> = (0..NUM_JOINTS)
+        .map(|_| rng.random_range(0.0..6.28))
+        .collect();
+    let kinds = Keypoint::ALL;
+    let n = 100;
+    let mut tracks: Vec<Track> = kinds
+        .iter()
+        .map(|&k| Track {
+            keypoint: k,
+            pos: vec![],
+            quat: None,
+        })
+        .collect();
+    for k in [0, 1, 2] {
+        tracks[k].quat = Some(vec![]);
+    }
+    for f in 0..n {
+        let t = f as f64 / 50.0;
+        let mut qpos = [0.0; 26];
+        qpos[0] = 0.3 * t;
+        // High enough that no foot touches the floor (the retargeter would lift it).
+        qpos[2] = 1.3 + 0.02 * (3.0 * t).sin();
+        let yaw = 0.4 * t;
+        qpos[3] = (yaw / 2.0).cos();
+        qpos[6] = (yaw / 2.0).sin();
+        for j in 0..NUM_JOINTS {
+            let q = pose[j] + amp[j] * (2.0 * t + phase[j]).sin();
+            qpos[QPOS_JOINTS + j] = q.clamp(ranges[j][0] + 0.05, ranges[j][1] - 0.05);
+        }
+        for (tr, (p, q)) in tracks.iter_mut().zip(rt.keypoints_of(&qpos, &kinds)) {
+            tr.pos.push(p);
+            if let Some(qs) = tr.quat.as_mut() {
+                qs.push(q);
+            }
+        }
+    }
+    let traj = KeypointTrajectory { fps: 50.0, tracks };
+    let (_, report) = rt.retarget("round_trip", &traj).unwrap();
+    assert!(
+        report.max_keypoint_error_m <= 0.01,
+        "round trip error {report:?}"
+    );
+}
+
+#[test]
+fn clip_npz_round_trip_keeps_the_clip() {
+    let (clip, _) = &reference_set()[0];
+    let dir = std::env::temp_dir().join(format!("drdp-motion-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("walk.npz");
+    clip.save(&path).unwrap();
+    let back = Clip::load(&path).unwrap();
+    assert_eq!(back.joint_pos, clip.joint_pos);
+    assert_eq!(back.root_quat.len(), clip.root_quat.len());
+    assert_eq!(back.keypoints.as_ref().unwrap().frames(), 501);
+    // A truncated file is a clear error, not a panic.
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+    let e = Clip::load(&path).unwrap_err().to_string();
+    assert!(e.contains("walk.npz"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn amp_features_of_simulator_and_clip_frames_agree() {
+    let clips: Vec<Clip> = reference_set().iter().map(|(c, _)| c.clone()).collect();
+    let lib = MotionLibrary::new(clips, None, &default_assets_dir()).unwrap();
+    let mut cfg = SimConfig::default();
+    cfg.randomization.only(&[]);
+    let shared = EnvShared::new(cfg, &default_assets_dir()).unwrap();
+    let mut env = H1Env::new(shared, 0, 0);
+    let layout = env.shared().layout.clone();
+    let mut out = [0.0f32; AMP_FEATURE_DIM];
+    for (c, frame) in [(0, 0), (0, 123), (4, 250), (8, 499)] {
+        let (qpos, qvel) = lib.clips()[c].qpos_qvel(frame);
+        let data = env.data_mut();
+        data.qpos_mut().copy_from_slice(&qpos);
+        data.qvel_mut().copy_from_slice(&qvel);
+        data.kinematics();
+        amp_features(env.data(), &layout, 0.0, &mut out);
+        assert_eq!(
+            &out[..],
+            lib.frame_features(c, frame),
+            "clip {c} frame {frame}"
+        );
+    }
+    // Transitions are consecutive frames.
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let mut pairs = vec![0.0f32; 8 * 2 * AMP_FEATURE_DIM];
+    lib.sample_transitions(&mut rng, &mut pairs);
+    for p in pairs.chunks(2 * AMP_FEATURE_DIM) {
+        let found = (0..lib.clips().len()).any(|c| {
+            (0..lib.clips()[c].frames() - 1).any(|f| {
+                lib.frame_features(c, f) == &p[..AMP_FEATURE_DIM]
+                    && lib.frame_features(c, f + 1) == &p[AMP_FEATURE_DIM..]
+            })
+        });
+        assert!(found, "a sampled pair is not two consecutive clip frames");
+    }
+}
+
+#[test]
+fn clip_weights_steer_sampling() {
+    let clips: Vec<Clip> = reference_set()
+        .iter()
+        .take(2)
+        .map(|(c, _)| c.clone())
+        .collect();
+    let lib = MotionLibrary::new(clips, Some(vec![0.0, 1.0]), &default_assets_dir()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    use drdp_sim::init_state::InitStateSource;
+    for _ in 0..50 {
+        assert_eq!(lib.sample(&mut rng).source, "walk_backward");
+    }
+    let e = MotionLibrary::new(vec![], None, &default_assets_dir())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("at least one clip"), "{e}");
+}
+
+#[test]
+fn reference_state_init_starts_episodes_from_clip_frames() {
+    let clips: Vec<Clip> = reference_set().iter().map(|(c, _)| c.clone()).collect();
+    let lib = Arc::new(MotionLibrary::new(clips, None, &default_assets_dir()).unwrap());
+    let mut cfg = SimConfig::default();
+    cfg.randomization.only(&[Family::InitState]);
+    cfg.randomization.init_state.noise_prob = 0.0;
+    let shared =
+        EnvShared::with_init_source(cfg, &default_assets_dir(), Some(lib.clone())).unwrap();
+    let mut env = H1Env::new(shared, 3, 0);
+    let mut names = std::collections::BTreeSet::new();
+    for _ in 0..40 {
+        env.reset();
+        let p = env.params().init_state.clone().unwrap();
+        let clip = lib
+            .clips()
+            .iter()
+            .find(|c| c.name == p.source)
+            .expect("a clip frame");
+        let q = env.data().qpos();
+        for j in 0..NUM_JOINTS {
+            assert!((q[QPOS_JOINTS + j] - clip.joint_pos[p.frame][j]).abs() < 1e-9);
+        }
+        names.insert(p.source);
+        // The env survives a few steps from a reference state with zero action.
+        let r = env.step(&[0.0; NUM_JOINTS]);
+        assert!(!r.terminated || env.step_in_episode() > 0);
+    }
+    assert!(names.len() >= 5, "only {names:?}");
+}
+
+#[test]
+fn hand_written_bvh_parses_and_retargets() {
+    let path = fixture("walk_small.bvh");
+    let b = Bvh::load(&path).unwrap();
+    assert_eq!(b.joints.len(), 16);
+    assert_eq!(b.frames(), 25);
+    assert_eq!(b.num_channels, 51);
+    let traj = bvh::import(&path, &BvhImportConfig::default()).unwrap();
+    assert_eq!(traj.fps, 50.0);
+    assert_eq!(traj.frames(), 49); // 0.96 s at 50 Hz
+                                   // Forward along +x at 0.2 m/s × H1 scale (0.8 / 0.84).
+    let pel = &traj.track(Keypoint::Pelvis).unwrap().pos;
+    let speed = (pel.last().unwrap()[0] - pel[0][0]) / 0.96;
+    assert!((speed - 0.2 * 0.8 / 0.84).abs() < 0.01, "{speed}");
+    let mut rt = Retargeter::new(&default_assets_dir(), IkConfig::default()).unwrap();
+    let (clip, report) = rt.retarget("walk_small", &traj).unwrap();
+    assert_eq!(clip.frames(), 49);
+    assert!(
+        report.mean_keypoint_error_m < 0.02 && report.max_keypoint_error_m < 0.05,
+        "{report:?}"
+    );
+}
+
+#[test]
+fn malformed_bvh_gives_line_and_expectation() {
+    let good = std::fs::read_to_string(fixture("walk_small.bvh")).unwrap();
+    let cases: Vec<(String, &str, &str)> = vec![
+        (
+            good.replacen("HIERARCHY", "HIERARCHIES", 1),
+            ":1:",
+            "expected `HIERARCHY`",
+        ),
+        (
+            good.replacen("Xrotation", "Wrotation", 1),
+            ":5:",
+            "unknown channel `Wrotation`",
+        ),
+        (
+            good.replacen("OFFSET 9.00", "OFFSET nine", 1),
+            ":8:",
+            "expected OFFSET x (a number), found `nine`",
+        ),
+        (
+            good.replacen("Frames: 25", "Frames: 0", 1),
+            "",
+            "Frames: must be ≥ 1",
+        ),
+        (good.replacen("MOTION", "MOVES", 1), "", "expected `MOTION`"),
+        (
+            good.rsplitn(3, '\n').nth(2).unwrap().to_string(),
+            "",
+            "only",
+        ),
+        (
+            good.replacen(
+                "    CHANNELS 3 Zrotation Xrotation Yrotation\n    JOINT LeftLeg",
+                "    JOINT LeftLeg",
+                1,
+            ),
+            ":9:",
+            "expected `CHANNELS`",
+        ),
+        (
+            format!("{good} 1.0"),
+            "",
+            "unexpected `1.0` after the last frame",
+        ),
+        (
+            good.replacen("Frame Time: 0.04", "Frame Time: -1", 1),
+            "",
+            "Frame Time: must be > 0",
+        ),
+    ];
+    for (text, line, what) in cases {
+        let e = Bvh::parse(&text, Path::new("bad.bvh"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("bad.bvh:") && e.contains(line) && e.contains(what),
+            "wanted {line} {what}, got: {e}"
+        );
+    }
+    // A skeleton without the mapped joints names the field to fix.
+    let b = Bvh::parse(&good.replace("LeftFoot", "LFoot"), Path::new("x.bvh")).unwrap();
+    let e = bvh::to_keypoints(&b, &BvhImportConfig::default(), Path::new("x.bvh"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("joint_map.left_foot") && e.contains("LFoot"),
+        "{e}"
+    );
+}
+
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+        #[test]
+        fn arbitrary_text_never_panics(s in "\\PC{0,400}") {
+            let _ = Bvh::parse(&s, Path::new("fuzz.bvh"));
+        }
+
+        #[test]
+        fn mutated_files_never_panic(cut in 0usize..4000, junk in "[A-Za-z0-9{}:. \n-]{0,12}", at in 0usize..4000) {
+            let good = std::fs::read_to_string(fixture("walk_small.bvh")).unwrap();
+            let mut s: String = good.chars().take(cut.max(1) + 600).collect();
+            let at = at.min(s.len());
+            if s.is_char_boundary(at) {
+                s.insert_str(at, &junk);
+            }
+            if let Ok(b) = Bvh::parse(&s, Path::new("fuzz.bvh")) {
+                let _ = bvh::to_keypoints(&b, &BvhImportConfig::default(), Path::new("fuzz.bvh"));
+            }
+        }
+    }
+}
+
+#[test]
+fn shipped_reference_clips_match_a_fresh_synthesis() {
+    let shipped = load_clip_dir(&default_clips_dir())
+        .expect("models/motions (run `drdp motions synth --out models/motions`)");
+    assert_eq!(shipped.len(), 10);
+    for (fresh, _) in reference_set() {
+        let s = shipped
+            .iter()
+            .find(|c| c.name == fresh.name)
+            .unwrap_or_else(|| panic!("{} not shipped", fresh.name));
+        let worst = s
+            .joint_pos
+            .iter()
+            .zip(&fresh.joint_pos)
+            .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()))
+            .fold(0.0f64, f64::max);
+        assert!(
+            worst < 1e-6,
+            "{}: shipped clip differs from synthesis by {worst} rad; regenerate models/motions",
+            fresh.name
+        );
+    }
+}
