@@ -11,6 +11,11 @@ fn main() {
         }
         println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
     }
+    // libtorch (tch): its lib folder also holds the CUDA runtime libraries libtorch_cpu loads.
+    println!("cargo::rerun-if-env-changed=LIBTORCH");
+    if let Ok(dir) = std::env::var("LIBTORCH") {
+        println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}/lib");
+    }
     let deps = std::env::var("DRDP_DEPS_DIR").unwrap_or_else(|_| ".deps".into());
     println!("cargo::rustc-env=DRDP_DEPS_DIR_BUILD={deps}");
 }

@@ -1,5 +1,6 @@
 //! The `drdp` binary: parses arguments and calls the library crates. Progress and logs go to
 //! stderr; with `--json`, a single JSON object goes to stdout.
+mod expert_cmd;
 mod motions_cmd;
 mod sim_cmd;
 
@@ -23,6 +24,11 @@ enum Command {
         #[command(subcommand)]
         command: sim_cmd::SimCommand,
     },
+    /// The AMP expert: train (resumable) and evaluate.
+    Expert {
+        #[command(subcommand)]
+        command: expert_cmd::ExpertCommand,
+    },
     /// Reference motions: synthesize, retarget BVH mocap, inspect clips.
     Motions {
         #[command(subcommand)]
@@ -42,6 +48,7 @@ fn main() {
     let result = match cli.command {
         Command::Sim { command } => sim_cmd::run(command),
         Command::Motions { command } => motions_cmd::run(command),
+        Command::Expert { command } => expert_cmd::run(command),
     };
     if let Err(e) = result {
         // One line: what failed and why, from the outermost context inwards.

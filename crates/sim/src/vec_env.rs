@@ -27,7 +27,17 @@ pub struct VecEnv {
     pub terminal_privileged: Vec<f32>,
     /// Parameters of each episode that ended during the last step (env index, params).
     pub finished_episodes: Vec<(usize, EpisodeParams)>,
+    /// Extra per-env features from the feature hook (e.g. AMP features), `[env][dim]`:
+    /// `features` of the current state, `next_features` of the state each env reached in
+    /// the last step, before any auto-reset.
+    pub features: Vec<f32>,
+    pub next_features: Vec<f32>,
+    feature_dim: usize,
+    hook: Option<FeatureHook>,
 }
+
+/// Computes extra features of an env's current state (it may refresh kinematics).
+pub type FeatureHook = Arc<dyn Fn(&mut H1Env, &mut [f32]) + Send + Sync>;
 
 impl VecEnv {
     /// `num_envs` environments with seeds derived from `seed`, stepped on `threads` threads.
@@ -63,9 +73,47 @@ impl VecEnv {
             terminal_obs: vec![0.0; num_envs * OBS_DIM],
             terminal_privileged: vec![0.0; num_envs * PRIVILEGED_DIM],
             finished_episodes: Vec::new(),
+            features: vec![0.0; num_envs],
+            next_features: vec![0.0; num_envs],
+            feature_dim: 1,
+            hook: None,
         };
         v.write_all_observations();
         Ok(v)
+    }
+
+    /// Installs a feature hook of width `dim` and fills `features` for the current states.
+    pub fn set_feature_hook(&mut self, dim: usize, hook: FeatureHook) {
+        let n = self.envs.len();
+        self.feature_dim = dim.max(1);
+        self.features = vec![0.0; n * self.feature_dim];
+        self.next_features = vec![0.0; n * self.feature_dim];
+        self.hook = Some(hook);
+        self.refresh_features();
+    }
+
+    fn refresh_features(&mut self) {
+        if let Some(h) = &self.hook {
+            let d = self.feature_dim;
+            for (e, f) in self.envs.iter_mut().zip(self.features.chunks_mut(d)) {
+                h(e, f);
+            }
+        }
+    }
+
+    /// Replaces every env by a fresh one seeded from `seed` (episode 0), as at construction.
+    /// Training runs call this at checkpoints so a resumed run continues identically.
+    pub fn restart(&mut self, seed: u64) {
+        let shared = Arc::clone(self.envs[0].shared());
+        let n = self.envs.len();
+        self.envs = self.pool.install(|| {
+            (0..n)
+                .into_par_iter()
+                .map(|i| H1Env::new(Arc::clone(&shared), seed, i as u64))
+                .collect()
+        });
+        self.write_all_observations();
+        self.refresh_features();
     }
 
     pub fn num_envs(&self) -> usize {

@@ -1,0 +1,229 @@
+//! Every hyperparameter of expert training in one struct, mirrored by
+//! `configs/<preset>/expert.toml`. Unknown keys are errors; `validate()` names bad values.
+use drdp_sim::SimConfig;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExpertConfig {
+    /// Run seed: envs, action noise, minibatches.
+    pub seed: u64,
+    /// The simulated task (defaults: the `training` preset, all five families on).
+    pub env: SimConfig,
+    pub ppo: PpoConfig,
+    pub amp: AmpConfig,
+    pub runner: RunnerConfig,
+}
+
+impl Default for ExpertConfig {
+    fn default() -> Self {
+        ExpertConfig {
+            seed: 1,
+            env: SimConfig::default(),
+            ppo: PpoConfig::default(),
+            amp: AmpConfig::default(),
+            runner: RunnerConfig::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    /// Parallel environments (legged_gym: 4096 on a GPU; few, long-running ones on 2 cores).
+    pub num_envs: usize,
+    /// Steps per env per iteration (legged_gym: 24).
+    pub steps_per_env: usize,
+    /// Passes over each batch (legged_gym: 5).
+    pub epochs: usize,
+    /// Minibatches per pass (legged_gym: 4).
+    pub minibatches: usize,
+    pub clip: f64,
+    pub gamma: f64,
+    pub lambda: f64,
+    pub value_coef: f64,
+    pub entropy_coef: f64,
+    /// Initial learning rate; adapted from the KL when `desired_kl` > 0.
+    pub learning_rate: f64,
+    pub desired_kl: f64,
+    pub max_grad_norm: f64,
+    pub init_noise_std: f64,
+    /// Hidden sizes of actor and critic (SPEC: [512, 256, 128], ELU).
+    pub hidden: Vec<i64>,
+    pub clipped_value_loss: bool,
+    /// Normalized observations are clipped to ±obs_clip.
+    pub obs_clip: f64,
+    /// Per-step reward multiplier (legged_gym scales rewards by the policy dt, 0.02).
+    pub reward_scale: f64,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        PpoConfig {
+            num_envs: 64,
+            steps_per_env: 24,
+            epochs: 5,
+            minibatches: 4,
+            clip: 0.2,
+            gamma: 0.99,
+            lambda: 0.95,
+            value_coef: 1.0,
+            entropy_coef: 0.01,
+            learning_rate: 1e-3,
+            desired_kl: 0.01,
+            max_grad_norm: 1.0,
+            init_noise_std: 1.0,
+            hidden: vec![512, 256, 128],
+            clipped_value_loss: true,
+            obs_clip: 5.0,
+            reward_scale: 0.02,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AmpConfig {
+    /// Off: plain PPO on task + regularization rewards.
+    pub enabled: bool,
+    /// Discriminator hidden sizes (SPEC: [1024, 512]).
+    pub disc_hidden: Vec<i64>,
+    /// Weight of the gradient penalty on expert samples (SPEC: 10).
+    pub grad_penalty: f64,
+    /// λ in (1 − λ)·style + λ·task (SPEC: 0.3).
+    pub task_lerp: f64,
+    /// Policy transitions kept for the discriminator (Escontrela et al.: 1M).
+    pub replay_size: usize,
+    /// L2 weight decay of the discriminator trunk and head (Escontrela et al.: 1e−3, 1e−1).
+    pub trunk_weight_decay: f64,
+    pub head_weight_decay: f64,
+    /// Reference clips (`.npz`); default: the shipped set in `models/motions`.
+    pub motions_dir: Option<PathBuf>,
+    /// Probability of reference-state init from a clip (else the default pose) — handled by
+    /// the env's init-state family; here, the clip weights by name (default: equal).
+    pub clip_weights: Option<std::collections::BTreeMap<String, f64>>,
+}
+
+impl Default for AmpConfig {
+    fn default() -> Self {
+        AmpConfig {
+            enabled: true,
+            disc_hidden: vec![1024, 512],
+            grad_penalty: 10.0,
+            task_lerp: 0.3,
+            replay_size: 200_000,
+            trunk_weight_decay: 1e-3,
+            head_weight_decay: 1e-1,
+            motions_dir: None,
+            clip_weights: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunnerConfig {
+    pub iterations: usize,
+    /// Checkpoint (and restart every env from a seeded state) every this many iterations.
+    pub checkpoint_every: usize,
+    /// Threads of the env pool and of libtorch. They alternate (rollout, then update), so
+    /// both may use every core.
+    pub env_threads: usize,
+    pub torch_threads: usize,
+}
+
+impl Default for RunnerConfig {
+    fn default() -> Self {
+        RunnerConfig {
+            iterations: 2000,
+            checkpoint_every: 50,
+            env_threads: 2,
+            torch_threads: 2,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct ConfigError(pub String);
+
+impl ExpertConfig {
+    pub fn from_file(path: &Path) -> Result<ExpertConfig, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError(format!("{}: cannot read: {e}", path.display())))?;
+        let cfg: ExpertConfig = toml::from_str(&text).map_err(|e| {
+            ConfigError(format!(
+                "{}: {}",
+                path.display(),
+                e.to_string().trim().replace('\n', " ")
+            ))
+        })?;
+        cfg.validate()
+            .map_err(|e| ConfigError(format!("{}: {}", path.display(), e.0)))?;
+        Ok(cfg)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("ExpertConfig serializes")
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.env.validate().map_err(|e| {
+            ConfigError(format!(
+                "env.{}",
+                e.to_string().trim_start_matches("config `")
+            ))
+        })?;
+        let p = &self.ppo;
+        let bad = |k: &str, m: &str| Err(ConfigError(format!("config `{k}`: {m}")));
+        if p.num_envs == 0 {
+            return bad("ppo.num_envs", "must be ≥ 1");
+        }
+        if p.steps_per_env == 0 {
+            return bad("ppo.steps_per_env", "must be ≥ 1");
+        }
+        if p.epochs == 0 {
+            return bad("ppo.epochs", "must be ≥ 1");
+        }
+        if p.minibatches == 0 || p.minibatches > p.num_envs * p.steps_per_env {
+            return bad("ppo.minibatches", "must be in 1..=num_envs·steps_per_env");
+        }
+        if !(p.clip > 0.0 && p.clip < 1.0) {
+            return bad("ppo.clip", "must lie in (0, 1)");
+        }
+        if !(p.gamma > 0.0 && p.gamma <= 1.0) {
+            return bad("ppo.gamma", "must lie in (0, 1]");
+        }
+        if !(p.lambda >= 0.0 && p.lambda <= 1.0) {
+            return bad("ppo.lambda", "must lie in [0, 1]");
+        }
+        if !(p.learning_rate > 0.0) {
+            return bad("ppo.learning_rate", "must be > 0");
+        }
+        if !(p.init_noise_std > 0.0) {
+            return bad("ppo.init_noise_std", "must be > 0");
+        }
+        if p.hidden.is_empty() || p.hidden.iter().any(|&h| h <= 0) {
+            return bad("ppo.hidden", "needs positive layer sizes");
+        }
+        let a = &self.amp;
+        if !(0.0..=1.0).contains(&a.task_lerp) {
+            return bad("amp.task_lerp", "must lie in [0, 1]");
+        }
+        if a.enabled && a.replay_size == 0 {
+            return bad("amp.replay_size", "must be ≥ 1");
+        }
+        if a.disc_hidden.is_empty() || a.disc_hidden.iter().any(|&h| h <= 0) {
+            return bad("amp.disc_hidden", "needs positive layer sizes");
+        }
+        let r = &self.runner;
+        if r.checkpoint_every == 0 {
+            return bad("runner.checkpoint_every", "must be ≥ 1");
+        }
+        if r.env_threads == 0 || r.torch_threads == 0 {
+            return bad("runner.env_threads", "threads must be ≥ 1");
+        }
+        Ok(())
+    }
+}

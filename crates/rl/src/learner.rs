@@ -1,0 +1,271 @@
+//! The PPO learner (with the AMP discriminator when enabled): networks, optimizer, acting
+//! and the update over one rollout. Environment-agnostic, so a toy task can test it.
+use crate::adam::Adam;
+use crate::amp::{gradient_penalty, lsgan_loss};
+use crate::config::{AmpConfig, PpoConfig};
+use crate::networks::{ActorCritic, Discriminator};
+use crate::ppo::{adapt_learning_rate, gaussian_kl, ppo_loss};
+use crate::storage::RolloutStorage;
+use rand::seq::SliceRandom;
+use rand::Rng;
+use tch::{nn, Device, Kind, Tensor};
+
+pub struct Learner {
+    pub vs: nn::VarStore,
+    pub ac: ActorCritic,
+    pub disc: Option<Discriminator>,
+    pub opt: Adam,
+    pub lr: f64,
+    pub cfg: PpoConfig,
+    pub amp_grad_penalty: f64,
+    pub obs_dim: usize,
+    pub critic_dim: usize,
+    pub act_dim: usize,
+    pub amp_dim: usize,
+}
+
+/// What `act` returns for a batch: flat `[B][·]` vectors.
+pub struct ActOut {
+    pub actions: Vec<f32>,
+    pub log_probs: Vec<f32>,
+    pub values: Vec<f32>,
+    pub means: Vec<f32>,
+}
+
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+pub struct UpdateStats {
+    pub surrogate: f64,
+    pub value_loss: f64,
+    pub entropy: f64,
+    pub kl: f64,
+    pub learning_rate: f64,
+    pub disc_loss: f64,
+    pub grad_penalty: f64,
+    pub disc_expert_accuracy: f64,
+    pub disc_policy_accuracy: f64,
+    pub action_std: f64,
+}
+
+pub fn tensor(data: &[f32], rows: usize, cols: usize) -> Tensor {
+    Tensor::from_slice(data).view([rows as i64, cols as i64])
+}
+
+fn gather(src: &[f32], dim: usize, idx: &[usize]) -> Tensor {
+    let mut out = Vec::with_capacity(idx.len() * dim);
+    for &i in idx {
+        out.extend_from_slice(&src[i * dim..(i + 1) * dim]);
+    }
+    tensor(&out, idx.len(), dim)
+}
+
+fn to_vec(t: &Tensor) -> Vec<f32> {
+    Vec::<f32>::try_from(&t.flatten(0, -1).to_kind(Kind::Float)).expect("float tensor")
+}
+
+impl Learner {
+    /// `amp`: (config, feature-pair width) when the discriminator is on.
+    pub fn new(
+        obs_dim: usize,
+        critic_dim: usize,
+        act_dim: usize,
+        cfg: &PpoConfig,
+        amp: Option<(&AmpConfig, usize)>,
+        seed: u64,
+    ) -> Learner {
+        tch::manual_seed(seed as i64);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let root = vs.root();
+        let ac = ActorCritic::new(
+            &root,
+            obs_dim as i64,
+            critic_dim as i64,
+            act_dim as i64,
+            &cfg.hidden,
+            cfg.init_noise_std,
+        );
+        let disc = amp.map(|(a, dim)| Discriminator::new(&root, dim as i64, &a.disc_hidden));
+        let (trunk_wd, head_wd) = amp.map_or((0.0, 0.0), |(a, _)| {
+            (a.trunk_weight_decay, a.head_weight_decay)
+        });
+        let params: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+        let opt = Adam::new(params, |name| {
+            if name.starts_with("disc.trunk") {
+                trunk_wd
+            } else if name.starts_with("disc.head") {
+                head_wd
+            } else {
+                0.0
+            }
+        });
+        Learner {
+            vs,
+            ac,
+            disc,
+            opt,
+            lr: cfg.learning_rate,
+            cfg: cfg.clone(),
+            amp_grad_penalty: amp.map_or(0.0, |(a, _)| a.grad_penalty),
+            obs_dim,
+            critic_dim,
+            act_dim,
+            amp_dim: amp.map_or(0, |(_, d)| d),
+        }
+    }
+
+    /// Samples actions mean + std·noise (noise `[B][A]` from the caller's RNG, so the run's
+    /// randomness is all in seeded Rust RNGs).
+    pub fn act(&self, obs: &[f32], critic_obs: &[f32], noise: &[f32]) -> ActOut {
+        let b = obs.len() / self.obs_dim;
+        tch::no_grad(|| {
+            let o = tensor(obs, b, self.obs_dim);
+            let c = tensor(critic_obs, b, self.critic_dim);
+            let mean = self.ac.mean(&o);
+            let std = self.ac.log_std.exp();
+            let actions = &mean + tensor(noise, b, self.act_dim) * &std;
+            let (lp, _) = self.ac.log_prob_entropy(&mean, &actions);
+            let v = self.ac.value(&c);
+            ActOut {
+                actions: to_vec(&actions),
+                log_probs: to_vec(&lp),
+                values: to_vec(&v),
+                means: to_vec(&mean),
+            }
+        })
+    }
+
+    pub fn mean_actions(&self, obs: &[f32]) -> Vec<f32> {
+        let b = obs.len() / self.obs_dim;
+        tch::no_grad(|| to_vec(&self.ac.mean(&tensor(obs, b, self.obs_dim))))
+    }
+
+    pub fn values(&self, critic_obs: &[f32]) -> Vec<f32> {
+        let b = critic_obs.len() / self.critic_dim;
+        tch::no_grad(|| to_vec(&self.ac.value(&tensor(critic_obs, b, self.critic_dim))))
+    }
+
+    /// Discriminator scores of normalized (s, s′) pairs.
+    pub fn disc_scores(&self, pairs: &[f32]) -> Vec<f32> {
+        let d = self.disc.as_ref().expect("AMP enabled");
+        let b = pairs.len() / self.amp_dim;
+        tch::no_grad(|| to_vec(&d.forward(&tensor(pairs, b, self.amp_dim))))
+    }
+
+    /// One PPO (+AMP) update over a filled storage. `amp_batch(n)` returns n normalized
+    /// policy pairs and n normalized expert pairs.
+    pub fn update(
+        &mut self,
+        st: &RolloutStorage,
+        rng: &mut impl Rng,
+        mut amp_batch: Option<&mut dyn FnMut(usize) -> (Vec<f32>, Vec<f32>)>,
+    ) -> UpdateStats {
+        let n = st.len();
+        // Normalize advantages over the whole batch (rsl_rl).
+        let m = st.advantages.iter().sum::<f32>() / n as f32;
+        let s =
+            (st.advantages.iter().map(|a| (a - m).powi(2)).sum::<f32>() / n as f32).sqrt() + 1e-8;
+        let adv: Vec<f32> = st.advantages.iter().map(|a| (a - m) / s).collect();
+        let mb = n / self.cfg.minibatches;
+        let mut stats = UpdateStats::default();
+        let mut count = 0.0;
+        let mut order: Vec<usize> = (0..n).collect();
+        for _ in 0..self.cfg.epochs {
+            order.shuffle(rng);
+            for k in 0..self.cfg.minibatches {
+                let idx = &order[k * mb..(k + 1) * mb];
+                let obs = gather(&st.obs, st.obs_dim, idx);
+                let cobs = gather(&st.critic_obs, st.critic_dim, idx);
+                let actions = gather(&st.actions, st.act_dim, idx);
+                let old_mu = gather(&st.means, st.act_dim, idx);
+                let pick =
+                    |v: &[f32]| Tensor::from_slice(&idx.iter().map(|&i| v[i]).collect::<Vec<_>>());
+                let (old_lp, old_v, ret, a) = (
+                    pick(&st.log_probs),
+                    pick(&st.values),
+                    pick(&st.returns),
+                    pick(&adv),
+                );
+                let old_log_std = self.ac.log_std.detach();
+                let mean = self.ac.mean(&obs);
+                if self.cfg.desired_kl > 0.0 {
+                    let kl = gaussian_kl(
+                        &old_mu,
+                        &old_log_std,
+                        &mean.detach(),
+                        &self.ac.log_std.detach(),
+                    );
+                    self.lr = adapt_learning_rate(self.lr, kl, self.cfg.desired_kl);
+                    stats.kl += kl;
+                }
+                let (lp, ent) = self.ac.log_prob_entropy(&mean, &actions);
+                let values = self.ac.value(&cobs);
+                let loss = ppo_loss(
+                    &lp,
+                    &old_lp,
+                    &a,
+                    &values,
+                    &old_v,
+                    &ret,
+                    &ent,
+                    self.cfg.clip,
+                    self.cfg.value_coef,
+                    self.cfg.entropy_coef,
+                    self.cfg.clipped_value_loss,
+                );
+                let mut total = loss.total;
+                if let (Some(disc), Some(sample)) = (self.disc.as_ref(), amp_batch.as_mut()) {
+                    let (pol, exp) = sample(mb);
+                    let pol = tensor(&pol, mb, self.amp_dim);
+                    let exp = tensor(&exp, mb, self.amp_dim).set_requires_grad(true);
+                    let dp = disc.forward(&pol);
+                    let de = disc.forward(&exp);
+                    let l = lsgan_loss(&de, &dp);
+                    let gp = gradient_penalty(&de, &exp);
+                    stats.disc_loss += l.double_value(&[]);
+                    stats.grad_penalty += gp.double_value(&[]);
+                    stats.disc_expert_accuracy += de
+                        .gt(0.0)
+                        .to_kind(Kind::Float)
+                        .mean(Kind::Float)
+                        .double_value(&[]);
+                    stats.disc_policy_accuracy += dp
+                        .lt(0.0)
+                        .to_kind(Kind::Float)
+                        .mean(Kind::Float)
+                        .double_value(&[]);
+                    total = total + l + gp * self.amp_grad_penalty;
+                }
+                self.opt.zero_grad();
+                total.backward();
+                self.opt.clip_grad_norm(self.cfg.max_grad_norm);
+                self.opt.step(self.lr);
+                stats.surrogate += loss.surrogate;
+                stats.value_loss += loss.value;
+                stats.entropy += loss.entropy;
+                count += 1.0;
+            }
+        }
+        for v in [
+            &mut stats.surrogate,
+            &mut stats.value_loss,
+            &mut stats.entropy,
+            &mut stats.kl,
+            &mut stats.disc_loss,
+            &mut stats.grad_penalty,
+            &mut stats.disc_expert_accuracy,
+            &mut stats.disc_policy_accuracy,
+        ] {
+            *v /= count;
+        }
+        stats.learning_rate = self.lr;
+        stats.action_std = self.ac.log_std.exp().mean(Kind::Float).double_value(&[]);
+        stats
+    }
+
+    /// True when any parameter is NaN or infinite.
+    pub fn diverged(&self) -> bool {
+        self.vs
+            .variables()
+            .values()
+            .any(|t| !bool::try_from(t.isfinite().all()).unwrap_or(false))
+    }
+}

@@ -1,0 +1,129 @@
+//! The trained actor as a `BatchPolicy`: normalizes observations with the saved statistics
+//! and returns the deterministic mean action (the expert "acts deterministically").
+use crate::checkpoint::{
+    err, read_json, read_tensors, write_json, write_tensors, CheckpointError, NormalizerState,
+};
+use crate::networks::{mlp, Activation};
+use crate::normalizer::Normalizer;
+use drdp_sim::{BatchPolicy, SimConfig, ACTION_DIM, OBS_DIM};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use tch::nn::{self, Module};
+use tch::{Device, Kind, Tensor};
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct PolicyMeta {
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub hidden: Vec<i64>,
+    pub obs_normalizer: NormalizerState,
+    pub iteration: usize,
+    pub env_steps: u64,
+}
+
+pub struct ExpertPolicy {
+    vs: nn::VarStore,
+    actor: nn::Sequential,
+    norm: Normalizer,
+    pub meta: PolicyMeta,
+    /// The env config the expert was trained with (action scale, default pose, gains).
+    pub env: Option<SimConfig>,
+    buf: Vec<f32>,
+}
+
+impl ExpertPolicy {
+    /// Writes `dir` (policy.safetensors, policy.json, env.toml) from actor tensors.
+    pub fn export(
+        dir: &Path,
+        actor: Vec<(String, Tensor)>,
+        meta: &PolicyMeta,
+        env: &SimConfig,
+    ) -> Result<(), CheckpointError> {
+        crate::checkpoint::write_dir_atomically(dir, |tmp| {
+            write_tensors(&tmp.join("policy.safetensors"), &actor)?;
+            write_json(&tmp.join("policy.json"), meta)?;
+            std::fs::write(tmp.join("env.toml"), env.to_toml()).map_err(|e| err(tmp, e))
+        })
+    }
+
+    pub fn load(dir: &Path) -> Result<ExpertPolicy, CheckpointError> {
+        let dir = if dir.join("policy").join("policy.json").exists() {
+            dir.join("policy")
+        } else {
+            dir.to_path_buf()
+        };
+        let meta: PolicyMeta = read_json(&dir.join("policy.json"))?;
+        if meta.obs_dim != OBS_DIM || meta.act_dim != ACTION_DIM {
+            return Err(err(
+                &dir.join("policy.json"),
+                format!(
+                    "policy is {}→{}, the H1 task needs {OBS_DIM}→{ACTION_DIM}",
+                    meta.obs_dim, meta.act_dim
+                ),
+            ));
+        }
+        let mut vs = nn::VarStore::new(Device::Cpu);
+        let actor = mlp(
+            vs.root() / "actor",
+            meta.obs_dim as i64,
+            &meta.hidden,
+            meta.act_dim as i64,
+            Activation::Elu,
+        );
+        let tensors = read_tensors(&dir.join("policy.safetensors"))?;
+        for (name, mut var) in vs.variables() {
+            let src = tensors.iter().find(|(n, _)| *n == name).ok_or_else(|| {
+                err(
+                    &dir.join("policy.safetensors"),
+                    format!("missing tensor `{name}`"),
+                )
+            })?;
+            if src.1.size() != var.size() {
+                return Err(err(
+                    &dir.join("policy.safetensors"),
+                    format!(
+                        "tensor `{name}` has shape {:?}, expected {:?}",
+                        src.1.size(),
+                        var.size()
+                    ),
+                ));
+            }
+            tch::no_grad(|| var.copy_(&src.1));
+        }
+        vs.freeze();
+        let env = std::fs::read_to_string(dir.join("env.toml"))
+            .ok()
+            .and_then(|t| SimConfig::from_toml_str(&t, &dir.join("env.toml")).ok());
+        let norm = Normalizer::from(&meta.obs_normalizer);
+        Ok(ExpertPolicy {
+            vs,
+            actor,
+            norm,
+            meta,
+            env,
+            buf: Vec::new(),
+        })
+    }
+
+    pub fn num_parameters(&self) -> i64 {
+        self.vs.variables().values().map(|t| t.numel() as i64).sum()
+    }
+}
+
+impl BatchPolicy for ExpertPolicy {
+    fn act(&mut self, obs: &[f32], _privileged: &[f32], actions: &mut [f32]) {
+        self.buf.clear();
+        self.buf.extend_from_slice(obs);
+        self.norm.apply(&mut self.buf);
+        let b = obs.len() / OBS_DIM;
+        let out = tch::no_grad(|| {
+            self.actor
+                .forward(&Tensor::from_slice(&self.buf).view([b as i64, OBS_DIM as i64]))
+        });
+        let v = Vec::<f32>::try_from(&out.flatten(0, -1).to_kind(Kind::Float)).expect("float");
+        actions.copy_from_slice(&v);
+    }
+    fn name(&self) -> String {
+        format!("expert@{}", self.meta.iteration)
+    }
+}

@@ -1,0 +1,576 @@
+//! The expert training loop: rollouts on the vector env, AMP style rewards mixed with the task
+//! and regularization rewards, GAE with time-out bootstrapping, the PPO+AMP update, metrics,
+//! checkpoints and exact resume.
+//!
+//! Exact resume: at every checkpoint the runner saves its whole learning state and restarts
+//! every environment from a state seeded by (run seed, iteration). A resumed run restarts the
+//! environments the same way, so it continues exactly as the uninterrupted run would.
+use crate::amp::{style_reward, ReplayBuffer};
+use crate::checkpoint::{
+    err, read_json, read_tensors, write_dir_atomically, write_json, write_tensors, CheckpointError,
+    NormalizerState,
+};
+use crate::config::ExpertConfig;
+use crate::learner::{Learner, UpdateStats};
+use crate::normalizer::Normalizer;
+use crate::policy::{ExpertPolicy, PolicyMeta};
+use crate::storage::RolloutStorage;
+use drdp_motion::{amp_features, MotionLibrary, AMP_FEATURE_DIM};
+use drdp_sim::env::episode_seed;
+use drdp_sim::{EnvShared, H1Env, VecEnv, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error(transparent)]
+    Sim(#[from] drdp_sim::SimError),
+    #[error(transparent)]
+    Motion(#[from] drdp_motion::MotionError),
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error("{0}")]
+    Config(String),
+    #[error("training diverged at iteration {iteration} ({what}); the last good checkpoint is kept in {dir}")]
+    Diverged {
+        iteration: usize,
+        what: String,
+        dir: PathBuf,
+    },
+}
+
+/// One line of `metrics.jsonl`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct IterationStats {
+    pub iteration: usize,
+    pub env_steps: u64,
+    pub steps_per_s: f64,
+    pub rollout_s: f64,
+    pub update_s: f64,
+    /// Mean over recently finished episodes of the summed (scaled) reward.
+    pub mean_return: f64,
+    pub mean_episode_length_s: f64,
+    /// Mean ‖v_xy − command_xy‖ over the rollout (m/s).
+    pub tracking_error: f64,
+    pub style_reward: f64,
+    pub task_reward: f64,
+    pub reward_terms: Vec<(String, f64)>,
+    pub update: UpdateStats,
+}
+
+#[derive(Serialize, Deserialize)]
+struct RunState {
+    iteration: usize,
+    env_steps: u64,
+    learning_rate: f64,
+    adam_step: i64,
+    rng_seed: [u8; 32],
+    rng_stream: u64,
+    rng_word_pos: String,
+    obs_norm: NormalizerState,
+    critic_norm: NormalizerState,
+    amp_norm: Option<NormalizerState>,
+    replay_head: usize,
+    replay_len: usize,
+}
+
+pub struct Runner {
+    pub cfg: ExpertConfig,
+    pub out: PathBuf,
+    venv: VecEnv,
+    learner: Learner,
+    obs_norm: Normalizer,
+    critic_norm: Normalizer,
+    amp_norm: Option<Normalizer>,
+    library: Option<Arc<MotionLibrary>>,
+    replay: Option<ReplayBuffer>,
+    rng: ChaCha8Rng,
+    storage: RolloutStorage,
+    pub iteration: usize,
+    pub env_steps: u64,
+    ep_return: Vec<f64>,
+    ep_len: Vec<u32>,
+    recent: VecDeque<(f64, u32)>,
+}
+
+impl Runner {
+    /// A fresh run writing into `out`.
+    pub fn new(cfg: ExpertConfig, out: &Path, assets: &Path) -> Result<Runner, TrainError> {
+        cfg.validate().map_err(|e| TrainError::Config(e.0))?;
+        tch::set_num_threads(cfg.runner.torch_threads as i32);
+        let library = if cfg.amp.enabled || cfg.env.randomization.init_state.enabled {
+            let dir = cfg
+                .amp
+                .motions_dir
+                .clone()
+                .unwrap_or_else(drdp_motion::default_clips_dir);
+            let clips = drdp_motion::load_clip_dir(&dir)?;
+            let weights = cfg.amp.clip_weights.as_ref().map(|w| {
+                clips
+                    .iter()
+                    .map(|c| w.get(&c.name).copied().unwrap_or(1.0))
+                    .collect()
+            });
+            Some(Arc::new(MotionLibrary::new(clips, weights, assets)?))
+        } else {
+            None
+        };
+        let source = library
+            .clone()
+            .map(|l| l as Arc<dyn drdp_sim::init_state::InitStateSource>);
+        let shared = EnvShared::with_init_source(cfg.env.clone(), assets, source)?;
+        let layout = shared.layout.clone();
+        let mut venv = VecEnv::new(
+            shared,
+            cfg.ppo.num_envs,
+            episode_seed(cfg.seed, 0, 0),
+            cfg.runner.env_threads,
+        )?;
+        if cfg.amp.enabled {
+            venv.set_feature_hook(
+                AMP_FEATURE_DIM,
+                Arc::new(move |env: &mut H1Env, out: &mut [f32]| {
+                    env.data_mut().kinematics();
+                    let q = env.data().qpos();
+                    let th = env.terrain_height(q[0], q[1]);
+                    amp_features(env.data(), &layout, th, out);
+                }),
+            );
+        }
+        let amp = cfg.amp.enabled.then_some((&cfg.amp, 2 * AMP_FEATURE_DIM));
+        let learner = Learner::new(OBS_DIM, PRIVILEGED_DIM, ACTION_DIM, &cfg.ppo, amp, cfg.seed);
+        let clip = cfg.ppo.obs_clip;
+        let n = cfg.ppo.num_envs;
+        Ok(Runner {
+            storage: RolloutStorage::new(
+                cfg.ppo.steps_per_env,
+                n,
+                OBS_DIM,
+                PRIVILEGED_DIM,
+                ACTION_DIM,
+            ),
+            replay: cfg
+                .amp
+                .enabled
+                .then(|| ReplayBuffer::new(2 * AMP_FEATURE_DIM, cfg.amp.replay_size)),
+            amp_norm: cfg
+                .amp
+                .enabled
+                .then(|| Normalizer::new(AMP_FEATURE_DIM, clip)),
+            obs_norm: Normalizer::new(OBS_DIM, clip),
+            critic_norm: Normalizer::new(PRIVILEGED_DIM, clip),
+            rng: ChaCha8Rng::seed_from_u64(episode_seed(cfg.seed, u64::MAX, 1)),
+            out: out.to_path_buf(),
+            venv,
+            learner,
+            library,
+            iteration: 0,
+            env_steps: 0,
+            ep_return: vec![0.0; n],
+            ep_len: vec![0; n],
+            recent: VecDeque::new(),
+            cfg,
+        })
+    }
+
+    /// Continues the run in `out` from its checkpoint.
+    pub fn resume(out: &Path, assets: &Path) -> Result<Runner, TrainError> {
+        let ck = out.join("checkpoint");
+        let cfg_path = ck.join("config.toml");
+        let cfg = crate::config::ExpertConfig::from_file(&cfg_path)
+            .map_err(|e| TrainError::Config(e.0))?;
+        let mut r = Runner::new(cfg, out, assets)?;
+        let st: RunState = read_json(&ck.join("state.json"))?;
+        let tensors = read_tensors(&ck.join("model.safetensors"))?;
+        let find = |name: &str| {
+            tensors
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, t)| t)
+                .ok_or_else(|| {
+                    err(
+                        &ck.join("model.safetensors"),
+                        format!("missing tensor `{name}`"),
+                    )
+                })
+        };
+        tch::no_grad(|| -> Result<(), CheckpointError> {
+            for (i, (name, p)) in r.learner.opt.params.iter_mut().enumerate() {
+                let src = find(name)?;
+                if src.size() != p.size() {
+                    return Err(err(
+                        &ck.join("model.safetensors"),
+                        format!(
+                            "tensor `{name}` has shape {:?}, expected {:?}",
+                            src.size(),
+                            p.size()
+                        ),
+                    ));
+                }
+                p.copy_(src);
+                r.learner.opt.m[i].copy_(find(&format!("adam.m.{name}"))?);
+                r.learner.opt.v[i].copy_(find(&format!("adam.v.{name}"))?);
+            }
+            Ok(())
+        })?;
+        r.learner.opt.step = st.adam_step;
+        r.learner.lr = st.learning_rate;
+        r.iteration = st.iteration;
+        r.env_steps = st.env_steps;
+        r.obs_norm = (&st.obs_norm).into();
+        r.critic_norm = (&st.critic_norm).into();
+        r.amp_norm = st.amp_norm.as_ref().map(Normalizer::from);
+        r.rng = ChaCha8Rng::from_seed(st.rng_seed);
+        r.rng.set_stream(st.rng_stream);
+        r.rng.set_word_pos(
+            st.rng_word_pos
+                .parse::<u128>()
+                .map_err(|e| err(&ck.join("state.json"), e))?,
+        );
+        if let Some(rb) = r.replay.as_mut() {
+            let t = read_tensors(&ck.join("replay.safetensors"))?;
+            let data = &t
+                .iter()
+                .find(|(n, _)| n == "replay")
+                .ok_or_else(|| err(&ck.join("replay.safetensors"), "missing tensor `replay`"))?
+                .1;
+            let v = Vec::<f32>::try_from(&data.flatten(0, -1))
+                .map_err(|e| err(&ck.join("replay.safetensors"), e))?;
+            if v.len() != rb.data.len() {
+                return Err(err(
+                    &ck.join("replay.safetensors"),
+                    "replay buffer size differs from the config",
+                )
+                .into());
+            }
+            rb.data = v;
+            rb.head = st.replay_head;
+            rb.len = st.replay_len;
+        }
+        r.restart_envs();
+        Ok(r)
+    }
+
+    fn restart_envs(&mut self) {
+        self.venv
+            .restart(episode_seed(self.cfg.seed, 0, self.iteration as u64));
+        self.ep_return.iter_mut().for_each(|v| *v = 0.0);
+        self.ep_len.iter_mut().for_each(|v| *v = 0);
+        self.recent.clear();
+    }
+
+    /// Trains until `runner.iterations`, calling `on_iteration` after each.
+    pub fn run(&mut self, mut on_iteration: impl FnMut(&IterationStats)) -> Result<(), TrainError> {
+        std::fs::create_dir_all(&self.out).map_err(|e| err(&self.out, e))?;
+        std::fs::write(self.out.join("config.toml"), self.cfg.to_toml())
+            .map_err(|e| err(&self.out, e))?;
+        let metrics_path = self.out.join("metrics.jsonl");
+        // Drop metric lines past the checkpoint (from a killed run), so none are duplicated.
+        let kept: Vec<String> = std::fs::read_to_string(&metrics_path)
+            .unwrap_or_default()
+            .lines()
+            .filter(|l| {
+                serde_json::from_str::<IterationStats>(l)
+                    .is_ok_and(|s| s.iteration <= self.iteration)
+            })
+            .map(String::from)
+            .collect();
+        let mut text = kept.join("\n");
+        if !text.is_empty() {
+            text.push('\n');
+        }
+        std::fs::write(&metrics_path, &text).map_err(|e| err(&metrics_path, e))?;
+        use std::io::Write;
+        let mut metrics = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&metrics_path)
+            .map_err(|e| err(&metrics_path, e))?;
+        while self.iteration < self.cfg.runner.iterations {
+            let stats = self.iterate();
+            if self.learner.diverged()
+                || !stats.update.value_loss.is_finite()
+                || !stats.update.surrogate.is_finite()
+            {
+                return Err(TrainError::Diverged {
+                    iteration: self.iteration,
+                    what: "NaN in the networks or losses".into(),
+                    dir: self.out.join("checkpoint"),
+                });
+            }
+            writeln!(
+                metrics,
+                "{}",
+                serde_json::to_string(&stats).expect("stats serialize")
+            )
+            .map_err(|e| err(&metrics_path, e))?;
+            on_iteration(&stats);
+            if self.iteration % self.cfg.runner.checkpoint_every == 0
+                || self.iteration == self.cfg.runner.iterations
+            {
+                metrics.flush().map_err(|e| err(&metrics_path, e))?;
+                self.save()?;
+                self.restart_envs();
+            }
+        }
+        Ok(())
+    }
+
+    fn normalized(norm: &mut Normalizer, raw: &[f32], update: bool) -> Vec<f32> {
+        if update {
+            norm.update(raw);
+        }
+        let mut v = raw.to_vec();
+        norm.apply(&mut v);
+        v
+    }
+
+    /// One rollout and one update.
+    pub fn iterate(&mut self) -> IterationStats {
+        let t0 = Instant::now();
+        let n = self.cfg.ppo.num_envs;
+        let gamma = self.cfg.ppo.gamma as f32;
+        let lerp = self.cfg.amp.task_lerp as f32;
+        let scale = self.cfg.ppo.reward_scale as f32;
+        self.storage.clear();
+        let (mut track_sum, mut style_sum, mut task_sum) = (0.0f64, 0.0f64, 0.0f64);
+        let mut term_sums = vec![0.0f64; drdp_sim::rewards::NUM_REWARD_TERMS];
+        let mut pair = vec![0.0f32; n * 2 * AMP_FEATURE_DIM];
+        for _ in 0..self.cfg.ppo.steps_per_env {
+            let obs = Self::normalized(&mut self.obs_norm, &self.venv.obs, true);
+            let cobs = Self::normalized(&mut self.critic_norm, &self.venv.privileged, true);
+            let noise: Vec<f32> = (0..n * ACTION_DIM)
+                .map(|_| StandardNormal.sample(&mut self.rng))
+                .collect();
+            let out = self.learner.act(&obs, &cobs, &noise);
+            let s_amp = self.venv.features.clone();
+            self.venv
+                .step(&out.actions)
+                .expect("action buffer has the env's size");
+            let mut rewards = vec![0.0f32; n];
+            let mut style = vec![0.0f32; n];
+            if let (Some(norm), Some(rb)) = (self.amp_norm.as_mut(), self.replay.as_mut()) {
+                for e in 0..n {
+                    let p = &mut pair[e * 2 * AMP_FEATURE_DIM..(e + 1) * 2 * AMP_FEATURE_DIM];
+                    p[..AMP_FEATURE_DIM]
+                        .copy_from_slice(&s_amp[e * AMP_FEATURE_DIM..(e + 1) * AMP_FEATURE_DIM]);
+                    p[AMP_FEATURE_DIM..].copy_from_slice(
+                        &self.venv.next_features[e * AMP_FEATURE_DIM..(e + 1) * AMP_FEATURE_DIM],
+                    );
+                }
+                norm.update(&self.venv.next_features);
+                let mut normed = pair.clone();
+                norm.apply(&mut normed);
+                rb.push_rows(&normed);
+                let d = self.learner.disc_scores(&normed);
+                for e in 0..n {
+                    style[e] = style_reward(d[e]);
+                }
+            }
+            let nt = drdp_sim::rewards::NUM_REWARD_TERMS;
+            let mut dones = vec![0u8; n];
+            let mut timeouts = Vec::new();
+            for e in 0..n {
+                let t = &self.venv.reward_terms[e * nt..(e + 1) * nt];
+                let task = t[0] + t[1];
+                let reg: f32 = t[2..].iter().sum();
+                let mixed = if self.cfg.amp.enabled {
+                    (1.0 - lerp) * style[e] + lerp * task
+                } else {
+                    task
+                };
+                rewards[e] = scale * (mixed + reg);
+                for (s, v) in term_sums.iter_mut().zip(t) {
+                    *s += *v as f64;
+                }
+                style_sum += style[e] as f64;
+                task_sum += task as f64;
+                let p = &self.venv.privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM];
+                let (tp, term, tout) = (
+                    &self.venv.terminal_privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM],
+                    self.venv.terminated[e],
+                    self.venv.timed_out[e],
+                );
+                let src = if term == 1 || tout == 1 { tp } else { p };
+                let cmd = &src[6 + 41..6 + 43];
+                track_sum += ((src[0] - cmd[0]) as f64).hypot((src[1] - cmd[1]) as f64);
+                dones[e] = (term == 1 || tout == 1) as u8;
+                if tout == 1 {
+                    timeouts.push(e);
+                }
+            }
+            // Time-outs are not failures: bootstrap with the value of the state reached.
+            if !timeouts.is_empty() {
+                let mut tp = Vec::with_capacity(timeouts.len() * PRIVILEGED_DIM);
+                for &e in &timeouts {
+                    tp.extend_from_slice(
+                        &self.venv.terminal_privileged
+                            [e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM],
+                    );
+                }
+                self.critic_norm.apply(&mut tp);
+                let v = self.learner.values(&tp);
+                for (k, &e) in timeouts.iter().enumerate() {
+                    rewards[e] += gamma * v[k];
+                }
+            }
+            for e in 0..n {
+                self.ep_return[e] += rewards[e] as f64;
+                self.ep_len[e] += 1;
+                if dones[e] == 1 {
+                    self.recent.push_back((self.ep_return[e], self.ep_len[e]));
+                    if self.recent.len() > 100 {
+                        self.recent.pop_front();
+                    }
+                    self.ep_return[e] = 0.0;
+                    self.ep_len[e] = 0;
+                }
+            }
+            self.storage.push(
+                &obs,
+                &cobs,
+                &out.actions,
+                &out.log_probs,
+                &out.values,
+                &out.means,
+                &rewards,
+                &dones,
+            );
+        }
+        let mut last = self.venv.privileged.clone();
+        self.critic_norm.apply(&mut last);
+        let last_values = self.learner.values(&last);
+        self.storage
+            .compute_returns(&last_values, gamma, self.cfg.ppo.lambda as f32);
+        let rollout_s = t0.elapsed().as_secs_f64();
+
+        let t1 = Instant::now();
+        let update = {
+            let (lib, rb, rng) = (self.library.clone(), self.replay.as_ref(), &mut self.rng);
+            let amp_norm = self.amp_norm.clone();
+            if let (true, Some(lib), Some(rb), Some(norm)) =
+                (self.cfg.amp.enabled, lib, rb, amp_norm)
+            {
+                let mut sample_rng = ChaCha8Rng::seed_from_u64(episode_seed(
+                    self.cfg.seed,
+                    7,
+                    self.iteration as u64,
+                ));
+                let mut sampler = move |m: usize| {
+                    use rand::Rng;
+                    let idx: Vec<usize> =
+                        (0..m).map(|_| sample_rng.random_range(0..rb.len)).collect();
+                    let mut pol = Vec::new();
+                    rb.gather(&idx, &mut pol);
+                    let mut exp = vec![0.0f32; m * 2 * AMP_FEATURE_DIM];
+                    lib.sample_transitions(&mut sample_rng, &mut exp);
+                    for row in exp.chunks_mut(AMP_FEATURE_DIM) {
+                        norm.apply(row);
+                    }
+                    (pol, exp)
+                };
+                self.learner.update(&self.storage, rng, Some(&mut sampler))
+            } else {
+                self.learner.update(&self.storage, rng, None)
+            }
+        };
+        let update_s = t1.elapsed().as_secs_f64();
+        self.iteration += 1;
+        let steps = (n * self.cfg.ppo.steps_per_env) as u64;
+        self.env_steps += steps;
+        let count = steps as f64;
+        let (ret, len) = if self.recent.is_empty() {
+            (0.0, 0.0)
+        } else {
+            let k = self.recent.len() as f64;
+            (
+                self.recent.iter().map(|r| r.0).sum::<f64>() / k,
+                self.recent.iter().map(|r| r.1 as f64).sum::<f64>() / k,
+            )
+        };
+        IterationStats {
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+            steps_per_s: count / (rollout_s + update_s),
+            rollout_s,
+            update_s,
+            mean_return: ret,
+            mean_episode_length_s: len * self.cfg.env.control.policy_dt_s(),
+            tracking_error: track_sum / count,
+            style_reward: style_sum / count,
+            task_reward: task_sum / count,
+            reward_terms: drdp_sim::rewards::REWARD_TERM_NAMES
+                .iter()
+                .zip(&term_sums)
+                .map(|(n, s)| (n.to_string(), s / count))
+                .collect(),
+            update,
+        }
+    }
+
+    /// Saves the checkpoint and exports the policy.
+    pub fn save(&self) -> Result<(), TrainError> {
+        let opt = &self.learner.opt;
+        let mut tensors: Vec<(String, tch::Tensor)> = Vec::new();
+        for (i, (name, p)) in opt.params.iter().enumerate() {
+            tensors.push((name.clone(), p.detach()));
+            tensors.push((format!("adam.m.{name}"), opt.m[i].shallow_clone()));
+            tensors.push((format!("adam.v.{name}"), opt.v[i].shallow_clone()));
+        }
+        let st = RunState {
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+            learning_rate: self.learner.lr,
+            adam_step: opt.step,
+            rng_seed: self.rng.get_seed(),
+            rng_stream: self.rng.get_stream(),
+            rng_word_pos: self.rng.get_word_pos().to_string(),
+            obs_norm: (&self.obs_norm).into(),
+            critic_norm: (&self.critic_norm).into(),
+            amp_norm: self.amp_norm.as_ref().map(NormalizerState::from),
+            replay_head: self.replay.as_ref().map_or(0, |r| r.head),
+            replay_len: self.replay.as_ref().map_or(0, |r| r.len),
+        };
+        write_dir_atomically(&self.out.join("checkpoint"), |tmp| {
+            write_tensors(&tmp.join("model.safetensors"), &tensors)?;
+            write_json(&tmp.join("state.json"), &st)?;
+            std::fs::write(tmp.join("config.toml"), self.cfg.to_toml()).map_err(|e| err(tmp, e))?;
+            if let Some(rb) = &self.replay {
+                write_tensors(
+                    &tmp.join("replay.safetensors"),
+                    &[("replay".to_string(), tch::Tensor::from_slice(&rb.data))],
+                )?;
+            }
+            Ok(())
+        })?;
+        let actor: Vec<(String, tch::Tensor)> = opt
+            .params
+            .iter()
+            .filter(|(n, _)| n.starts_with("actor.") || n == "log_std")
+            .map(|(n, p)| (n.clone(), p.detach()))
+            .collect();
+        let meta = PolicyMeta {
+            obs_dim: OBS_DIM,
+            act_dim: ACTION_DIM,
+            hidden: self.cfg.ppo.hidden.clone(),
+            obs_normalizer: (&self.obs_norm).into(),
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+        };
+        ExpertPolicy::export(&self.out.join("policy"), actor, &meta, &self.cfg.env)?;
+        Ok(())
+    }
+
+    /// Mean actions of the current actor for raw observations (tests compare against a
+    /// loaded policy).
+    pub fn mean_actions(&self, raw_obs: &[f32]) -> Vec<f32> {
+        let mut o = raw_obs.to_vec();
+        self.obs_norm.apply(&mut o);
+        self.learner.mean_actions(&o)
+    }
+}

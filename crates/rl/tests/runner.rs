@@ -1,0 +1,111 @@
+//! The training runner on the real H1 env, at toy size: checkpoints load into a policy that
+//! acts identically, a resumed run continues exactly, bad checkpoints are clear errors.
+use drdp_rl::config::ExpertConfig;
+use drdp_rl::policy::ExpertPolicy;
+use drdp_rl::runner::Runner;
+use drdp_sim::{default_assets_dir, BatchPolicy, OBS_DIM};
+use std::path::PathBuf;
+
+fn tiny() -> ExpertConfig {
+    let mut c = ExpertConfig::default();
+    c.ppo.num_envs = 4;
+    c.ppo.steps_per_env = 4;
+    c.ppo.minibatches = 2;
+    c.ppo.epochs = 2;
+    c.ppo.hidden = vec![16, 16];
+    c.amp.disc_hidden = vec![16];
+    c.amp.replay_size = 64;
+    c.runner.iterations = 4;
+    c.runner.checkpoint_every = 2;
+    c.runner.env_threads = 1;
+    c.runner.torch_threads = 1;
+    c.env.randomization.terrain.enabled = false;
+    c
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("drdp-rl-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn metrics(d: &PathBuf) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(d.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            // Timings differ between runs; everything else must not.
+            for k in ["steps_per_s", "rollout_s", "update_s"] {
+                v.as_object_mut().unwrap().remove(k);
+            }
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn resumed_run_continues_exactly() {
+    let assets = default_assets_dir();
+    let a = dir("a");
+    let mut r = Runner::new(tiny(), &a, &assets).unwrap();
+    r.run(|_| {}).unwrap();
+
+    let b = dir("b");
+    let mut cfg = tiny();
+    cfg.runner.iterations = 2;
+    let mut r1 = Runner::new(cfg, &b, &assets).unwrap();
+    r1.run(|_| {}).unwrap();
+    drop(r1);
+    let mut r2 = Runner::resume(&b, &assets).unwrap();
+    assert_eq!(r2.iteration, 2);
+    r2.cfg.runner.iterations = 4;
+    r2.run(|_| {}).unwrap();
+
+    assert_eq!(metrics(&a), metrics(&b));
+    let ta = std::fs::read(a.join("policy/policy.safetensors")).unwrap();
+    let tb = std::fs::read(b.join("policy/policy.safetensors")).unwrap();
+    assert!(ta == tb, "final weights differ");
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
+}
+
+#[test]
+fn exported_policy_acts_like_the_trained_actor() {
+    let assets = default_assets_dir();
+    let d = dir("policy");
+    let mut cfg = tiny();
+    cfg.runner.iterations = 2;
+    let mut r = Runner::new(cfg, &d, &assets).unwrap();
+    r.run(|_| {}).unwrap();
+    let obs: Vec<f32> = (0..3 * OBS_DIM)
+        .map(|i| ((i * 7919) % 200) as f32 / 100.0 - 1.0)
+        .collect();
+    let want = r.mean_actions(&obs);
+    let mut p = ExpertPolicy::load(&d).unwrap();
+    let mut got = vec![0.0f32; want.len()];
+    p.act(&obs, &[], &mut got);
+    assert_eq!(got, want);
+    // A corrupt weights file is an error naming the file.
+    std::fs::write(d.join("policy/policy.safetensors"), b"garbage").unwrap();
+    let e = ExpertPolicy::load(&d).err().unwrap().to_string();
+    assert!(e.contains("policy.safetensors"), "{e}");
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn config_errors_name_the_key() {
+    let d = dir("cfg");
+    std::fs::create_dir_all(&d).unwrap();
+    let p = d.join("e.toml");
+    std::fs::write(&p, "[ppo]\nnum_envz = 3\n").unwrap();
+    let e = ExpertConfig::from_file(&p).unwrap_err().to_string();
+    assert!(e.contains("e.toml") && e.contains("num_envz"), "{e}");
+    std::fs::write(&p, "[ppo]\nclip = 1.5\n").unwrap();
+    let e = ExpertConfig::from_file(&p).unwrap_err().to_string();
+    assert!(e.contains("ppo.clip"), "{e}");
+    std::fs::write(&p, "[env.randomization.dynamics]\nfriction = [2.0, 1.0]\n").unwrap();
+    let e = ExpertConfig::from_file(&p).unwrap_err().to_string();
+    assert!(e.contains("friction"), "{e}");
+    std::fs::remove_dir_all(&d).ok();
+}
