@@ -14,14 +14,18 @@ deps:
 test: deps
 	$(CARGO) test --workspace --release
 
-# Until the study lands (issue 7), the demo shows the simulation core: the model, a
-# standing rollout with and without randomization, and the env speed.
+# Until the study lands (issue 7), the demo shows the stages built so far: the model, standing
+# rollouts with and without randomization, the env speed, the reference motions, and a short
+# expert training run with its evaluation.
 demo: deps
 	$(CARGO) build --release -p drdp-cli
 	./target/release/drdp sim info
 	./target/release/drdp sim rollout --policy zero --seconds 10 --randomize none
 	./target/release/drdp sim rollout --policy zero --seconds 10 --randomize terrain,scale,init-state
 	./target/release/drdp sim bench --threads 2 --seconds 5
+	./target/release/drdp motions synth --out runs/demo/motions
+	./target/release/drdp expert train --config configs/quick/expert.toml --out runs/demo/expert --iterations 20 --resume
+	./target/release/drdp expert eval --checkpoint runs/demo/expert --target flat --envs 20
 
 bench: deps
 	$(CARGO) bench -p drdp-sim

@@ -15,6 +15,11 @@ pub enum ExpertCommand {
     Train(TrainArgs),
     /// Evaluate a trained expert with the study's protocol (SPEC §5).
     Eval(EvalArgs),
+    /// Draw the learning curves of a run (DIR/learning_curves.png and .svg).
+    Plot {
+        /// The run folder (holding metrics.jsonl).
+        run: PathBuf,
+    },
 }
 
 #[derive(Args)]
@@ -60,6 +65,11 @@ pub fn run(cmd: ExpertCommand) -> Result<()> {
     match cmd {
         ExpertCommand::Train(a) => train(a),
         ExpertCommand::Eval(a) => eval(a),
+        ExpertCommand::Plot { run } => {
+            let png = crate::plot::expert_curves(&run)?;
+            println!("{}", png.display());
+            Ok(())
+        }
     }
 }
 

@@ -2,6 +2,7 @@
 //! stderr; with `--json`, a single JSON object goes to stdout.
 mod expert_cmd;
 mod motions_cmd;
+mod plot;
 mod sim_cmd;
 
 use clap::{Parser, Subcommand};

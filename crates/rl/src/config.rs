@@ -56,6 +56,10 @@ pub struct PpoConfig {
     pub obs_clip: f64,
     /// Per-step reward multiplier (legged_gym scales rewards by the policy dt, 0.02).
     pub reward_scale: f64,
+    /// Clip each step's total reward at 0 (legged_gym's `only_positive_rewards`): with the
+    /// regularization terms dominating early, a negative per-step reward would teach the
+    /// policy to fall as fast as possible.
+    pub only_positive_rewards: bool,
 }
 
 impl Default for PpoConfig {
@@ -78,6 +82,7 @@ impl Default for PpoConfig {
             clipped_value_loss: true,
             obs_clip: 5.0,
             reward_scale: 0.02,
+            only_positive_rewards: true,
         }
     }
 }

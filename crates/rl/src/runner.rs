@@ -384,7 +384,8 @@ impl Runner {
                 } else {
                     task
                 };
-                rewards[e] = scale * (mixed + reg);
+                let total = mixed + reg;
+                rewards[e] = scale * if self.cfg.ppo.only_positive_rewards { total.max(0.0) } else { total };
                 for (s, v) in term_sums.iter_mut().zip(t) {
                     *s += *v as f64;
                 }
