@@ -20,7 +20,11 @@ pub struct Panel {
     pub series: Vec<(String, Vec<(f64, f64)>)>,
 }
 
-fn draw<DB: DrawingBackend>(root: DrawingArea<DB, plotters::coord::Shift>, panels: &[Panel], cols: usize) -> Result<()>
+fn draw<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    panels: &[Panel],
+    cols: usize,
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -29,12 +33,21 @@ where
     let areas = root.split_evenly((rows, cols));
     let colors = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
     for (panel, area) in panels.iter().zip(areas) {
-        let pts: Vec<&(f64, f64)> = panel.series.iter().flat_map(|s| s.1.iter()).filter(|p| p.1.is_finite()).collect();
+        let pts: Vec<&(f64, f64)> = panel
+            .series
+            .iter()
+            .flat_map(|s| s.1.iter())
+            .filter(|p| p.1.is_finite())
+            .collect();
         if pts.is_empty() {
             continue;
         }
-        let (x0, x1) = pts.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.0), a.1.max(p.0)));
-        let (y0, y1) = pts.iter().fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.1), a.1.max(p.1)));
+        let (x0, x1) = pts
+            .iter()
+            .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.0), a.1.max(p.0)));
+        let (y0, y1) = pts
+            .iter()
+            .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.1), a.1.max(p.1)));
         let pad = ((y1 - y0) * 0.05).max(1e-6);
         let mut chart = ChartBuilder::on(&area)
             .caption(&panel.title, ("sans-serif", 18))
@@ -43,17 +56,33 @@ where
             .y_label_area_size(50)
             .build_cartesian_2d(x0..x1.max(x0 + 1e-9), (y0 - pad)..(y1 + pad))
             .map_err(|e| anyhow!("{e:?}"))?;
-        chart.configure_mesh().x_desc(panel.x_label.as_str()).label_style(("sans-serif", 12)).draw().map_err(|e| anyhow!("{e:?}"))?;
+        chart
+            .configure_mesh()
+            .x_desc(panel.x_label.as_str())
+            .label_style(("sans-serif", 12))
+            .draw()
+            .map_err(|e| anyhow!("{e:?}"))?;
         for (i, (name, data)) in panel.series.iter().enumerate() {
             let c = colors[i % colors.len()];
             chart
-                .draw_series(LineSeries::new(data.iter().copied().filter(|p| p.1.is_finite()), c.stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    data.iter().copied().filter(|p| p.1.is_finite()),
+                    c.stroke_width(2),
+                ))
                 .map_err(|e| anyhow!("{e:?}"))?
                 .label(name.as_str())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2))
+                });
         }
         if panel.series.len() > 1 {
-            chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 12)).draw().map_err(|e| anyhow!("{e:?}"))?;
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 12))
+                .draw()
+                .map_err(|e| anyhow!("{e:?}"))?;
         }
     }
     root.present().map_err(|e| anyhow!("{e:?}"))?;
@@ -66,16 +95,28 @@ pub fn write_panels(stem: &Path, panels: &[Panel], cols: usize) -> Result<()> {
     let rows = panels.len().div_ceil(cols) as u32;
     let size = (420 * cols as u32, 300 * rows);
     let png = stem.with_extension("png");
-    draw(BitMapBackend::new(&png, size).into_drawing_area(), panels, cols)?;
+    draw(
+        BitMapBackend::new(&png, size).into_drawing_area(),
+        panels,
+        cols,
+    )?;
     let svg = stem.with_extension("svg");
-    draw(SVGBackend::new(&svg, size).into_drawing_area(), panels, cols)?;
+    draw(
+        SVGBackend::new(&svg, size).into_drawing_area(),
+        panels,
+        cols,
+    )?;
     Ok(())
 }
 
 /// Learning curves of an expert run from its `metrics.jsonl`.
 pub fn expert_curves(run: &Path) -> Result<std::path::PathBuf> {
-    let text = std::fs::read_to_string(run.join("metrics.jsonl")).map_err(|e| anyhow!("{}: {e}", run.join("metrics.jsonl").display()))?;
-    let rows: Vec<serde_json::Value> = text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect();
+    let text = std::fs::read_to_string(run.join("metrics.jsonl"))
+        .map_err(|e| anyhow!("{}: {e}", run.join("metrics.jsonl").display()))?;
+    let rows: Vec<serde_json::Value> = text
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
     let get = |path: &[&str]| -> Vec<(f64, f64)> {
         rows.iter()
             .filter_map(|r| {
@@ -89,16 +130,51 @@ pub fn expert_curves(run: &Path) -> Result<std::path::PathBuf> {
     };
     let x = "env steps (M)".to_string();
     let panels = vec![
-        Panel { title: "mean episode return".into(), x_label: x.clone(), series: vec![("return".into(), get(&["mean_return"]))] },
-        Panel { title: "episode length (s)".into(), x_label: x.clone(), series: vec![("length".into(), get(&["mean_episode_length_s"]))] },
-        Panel { title: "velocity tracking error (m/s)".into(), x_label: x.clone(), series: vec![("|v − cmd|".into(), get(&["tracking_error"]))] },
-        Panel { title: "rewards per step".into(), x_label: x.clone(), series: vec![("style".into(), get(&["style_reward"])), ("task".into(), get(&["task_reward"]))] },
+        Panel {
+            title: "mean episode return".into(),
+            x_label: x.clone(),
+            series: vec![("return".into(), get(&["mean_return"]))],
+        },
+        Panel {
+            title: "episode length (s)".into(),
+            x_label: x.clone(),
+            series: vec![("length".into(), get(&["mean_episode_length_s"]))],
+        },
+        Panel {
+            title: "velocity tracking error (m/s)".into(),
+            x_label: x.clone(),
+            series: vec![("|v − cmd|".into(), get(&["tracking_error"]))],
+        },
+        Panel {
+            title: "rewards per step".into(),
+            x_label: x.clone(),
+            series: vec![
+                ("style".into(), get(&["style_reward"])),
+                ("task".into(), get(&["task_reward"])),
+            ],
+        },
         Panel {
             title: "discriminator accuracy".into(),
             x_label: x.clone(),
-            series: vec![("expert".into(), get(&["update", "disc_expert_accuracy"])), ("policy".into(), get(&["update", "disc_policy_accuracy"]))],
+            series: vec![
+                ("expert".into(), get(&["update", "disc_expert_accuracy"])),
+                ("policy".into(), get(&["update", "disc_policy_accuracy"])),
+            ],
         },
-        Panel { title: "action std / learning rate ×1000".into(), x_label: x, series: vec![("std".into(), get(&["update", "action_std"])), ("lr×1e3".into(), get(&["update", "learning_rate"]).into_iter().map(|(a, b)| (a, b * 1e3)).collect())] },
+        Panel {
+            title: "action std / learning rate ×1000".into(),
+            x_label: x,
+            series: vec![
+                ("std".into(), get(&["update", "action_std"])),
+                (
+                    "lr×1e3".into(),
+                    get(&["update", "learning_rate"])
+                        .into_iter()
+                        .map(|(a, b)| (a, b * 1e3))
+                        .collect(),
+                ),
+            ],
+        },
     ];
     let stem = run.join("learning_curves");
     write_panels(&stem, &panels, 3)?;

@@ -604,31 +604,11 @@ pub fn to_keypoints(bvh: &Bvh, cfg: &BvhImportConfig, path: &Path) -> Result<Key
         None => heading(f),
     };
     let mut tracks = vec![
-        Track {
-            keypoint: Keypoint::Pelvis,
-            pos: vec![],
-            quat: Some(vec![]),
-        },
-        Track {
-            keypoint: Keypoint::LeftFoot,
-            pos: vec![],
-            quat: Some(vec![]),
-        },
-        Track {
-            keypoint: Keypoint::RightFoot,
-            pos: vec![],
-            quat: Some(vec![]),
-        },
-        Track {
-            keypoint: Keypoint::LeftKnee,
-            pos: vec![],
-            quat: None,
-        },
-        Track {
-            keypoint: Keypoint::RightKnee,
-            pos: vec![],
-            quat: None,
-        },
+        Track::empty(Keypoint::Pelvis, true),
+        Track::empty(Keypoint::LeftFoot, true),
+        Track::empty(Keypoint::RightFoot, true),
+        Track::empty(Keypoint::LeftKnee, false),
+        Track::empty(Keypoint::RightKnee, false),
     ];
     let mut optional: Vec<(Keypoint, usize)> = Vec::new();
     for (kp, j) in [
@@ -639,11 +619,7 @@ pub fn to_keypoints(bvh: &Bvh, cfg: &BvhImportConfig, path: &Path) -> Result<Key
     ] {
         if let Some(j) = j {
             optional.push((kp, j));
-            tracks.push(Track {
-                keypoint: kp,
-                pos: vec![],
-                quat: None,
-            });
+            tracks.push(Track::empty(kp, false));
         }
     }
     for f in &fk {

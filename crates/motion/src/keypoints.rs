@@ -55,6 +55,17 @@ pub struct Track {
     pub quat: Option<Vec<[f64; 4]>>,
 }
 
+impl Track {
+    /// An empty track, with an orientation series when `with_quat`.
+    pub fn empty(keypoint: Keypoint, with_quat: bool) -> Track {
+        Track {
+            keypoint,
+            pos: Vec::new(),
+            quat: with_quat.then(Vec::new),
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct KeypointTrajectory {
     pub fps: f64,

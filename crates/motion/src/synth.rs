@@ -275,34 +275,14 @@ pub fn synthesize(
         }
     };
 
-    let mut pelvis = Track {
-        keypoint: Keypoint::Pelvis,
-        pos: vec![],
-        quat: Some(vec![]),
-    };
+    let mut pelvis = Track::empty(Keypoint::Pelvis, true);
     let mut feet = [
-        Track {
-            keypoint: Keypoint::LeftFoot,
-            pos: vec![],
-            quat: Some(vec![]),
-        },
-        Track {
-            keypoint: Keypoint::RightFoot,
-            pos: vec![],
-            quat: Some(vec![]),
-        },
+        Track::empty(Keypoint::LeftFoot, true),
+        Track::empty(Keypoint::RightFoot, true),
     ];
     let mut hands = [
-        Track {
-            keypoint: Keypoint::LeftHand,
-            pos: vec![],
-            quat: None,
-        },
-        Track {
-            keypoint: Keypoint::RightHand,
-            pos: vec![],
-            quat: None,
-        },
+        Track::empty(Keypoint::LeftHand, false),
+        Track::empty(Keypoint::RightHand, false),
     ];
     for i in 0..n {
         let t = i as f64 * dt;

@@ -136,6 +136,10 @@ pub struct RunnerConfig {
     /// both may use every core.
     pub env_threads: usize,
     pub torch_threads: usize,
+    /// Start from the weights and normalizers of another run (its folder or its
+    /// `checkpoint/`), e.g. a flat-ground stage before full randomization. Optimizer state
+    /// and counters start fresh.
+    pub init_from: Option<PathBuf>,
 }
 
 impl Default for RunnerConfig {
@@ -145,6 +149,7 @@ impl Default for RunnerConfig {
             checkpoint_every: 50,
             env_threads: 2,
             torch_threads: 2,
+            init_from: None,
         }
     }
 }

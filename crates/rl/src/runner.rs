@@ -147,7 +147,8 @@ impl Runner {
         let learner = Learner::new(OBS_DIM, PRIVILEGED_DIM, ACTION_DIM, &cfg.ppo, amp, cfg.seed);
         let clip = cfg.ppo.obs_clip;
         let n = cfg.ppo.num_envs;
-        Ok(Runner {
+        let init_from = cfg.runner.init_from.clone();
+        let mut runner = Runner {
             storage: RolloutStorage::new(
                 cfg.ppo.steps_per_env,
                 n,
@@ -176,7 +177,12 @@ impl Runner {
             ep_len: vec![0; n],
             recent: VecDeque::new(),
             cfg,
-        })
+        };
+        if let Some(from) = init_from {
+            let ck = if from.join("checkpoint").join("state.json").exists() { from.join("checkpoint") } else { from };
+            runner.load_weights(&ck, false)?;
+        }
+        Ok(runner)
     }
 
     /// Continues the run in `out` from its checkpoint.
@@ -186,46 +192,11 @@ impl Runner {
         let cfg = crate::config::ExpertConfig::from_file(&cfg_path)
             .map_err(|e| TrainError::Config(e.0))?;
         let mut r = Runner::new(cfg, out, assets)?;
-        let st: RunState = read_json(&ck.join("state.json"))?;
-        let tensors = read_tensors(&ck.join("model.safetensors"))?;
-        let find = |name: &str| {
-            tensors
-                .iter()
-                .find(|(n, _)| n == name)
-                .map(|(_, t)| t)
-                .ok_or_else(|| {
-                    err(
-                        &ck.join("model.safetensors"),
-                        format!("missing tensor `{name}`"),
-                    )
-                })
-        };
-        tch::no_grad(|| -> Result<(), CheckpointError> {
-            for (i, (name, p)) in r.learner.opt.params.iter_mut().enumerate() {
-                let src = find(name)?;
-                if src.size() != p.size() {
-                    return Err(err(
-                        &ck.join("model.safetensors"),
-                        format!(
-                            "tensor `{name}` has shape {:?}, expected {:?}",
-                            src.size(),
-                            p.size()
-                        ),
-                    ));
-                }
-                p.copy_(src);
-                r.learner.opt.m[i].copy_(find(&format!("adam.m.{name}"))?);
-                r.learner.opt.v[i].copy_(find(&format!("adam.v.{name}"))?);
-            }
-            Ok(())
-        })?;
+        let st = r.load_weights(&ck, true)?;
         r.learner.opt.step = st.adam_step;
         r.learner.lr = st.learning_rate;
         r.iteration = st.iteration;
         r.env_steps = st.env_steps;
-        r.obs_norm = (&st.obs_norm).into();
-        r.critic_norm = (&st.critic_norm).into();
-        r.amp_norm = st.amp_norm.as_ref().map(Normalizer::from);
         r.rng = ChaCha8Rng::from_seed(st.rng_seed);
         r.rng.set_stream(st.rng_stream);
         r.rng.set_word_pos(
@@ -255,6 +226,36 @@ impl Runner {
         }
         r.restart_envs();
         Ok(r)
+    }
+
+    /// Loads network weights (and, with `with_optimizer`, Adam moments) and normalizers from
+    /// a checkpoint folder; returns its saved state.
+    fn load_weights(&mut self, ck: &Path, with_optimizer: bool) -> Result<RunState, TrainError> {
+        let st: RunState = read_json(&ck.join("state.json"))?;
+        let file = ck.join("model.safetensors");
+        let tensors = read_tensors(&file)?;
+        let find = |name: &str| tensors.iter().find(|(n, _)| n == name).map(|(_, t)| t).ok_or_else(|| err(&file, format!("missing tensor `{name}`")));
+        let opt = &mut self.learner.opt;
+        tch::no_grad(|| -> Result<(), CheckpointError> {
+            for (i, (name, p)) in opt.params.iter_mut().enumerate() {
+                let src = find(name)?;
+                if src.size() != p.size() {
+                    return Err(err(&file, format!("tensor `{name}` has shape {:?}, expected {:?} (different network sizes?)", src.size(), p.size())));
+                }
+                p.copy_(src);
+                if with_optimizer {
+                    opt.m[i].copy_(find(&format!("adam.m.{name}"))?);
+                    opt.v[i].copy_(find(&format!("adam.v.{name}"))?);
+                }
+            }
+            Ok(())
+        })?;
+        self.obs_norm = (&st.obs_norm).into();
+        self.critic_norm = (&st.critic_norm).into();
+        if self.amp_norm.is_some() {
+            self.amp_norm = st.amp_norm.as_ref().map(Normalizer::from);
+        }
+        Ok(st)
     }
 
     fn restart_envs(&mut self) {
@@ -385,7 +386,12 @@ impl Runner {
                     task
                 };
                 let total = mixed + reg;
-                rewards[e] = scale * if self.cfg.ppo.only_positive_rewards { total.max(0.0) } else { total };
+                rewards[e] = scale
+                    * if self.cfg.ppo.only_positive_rewards {
+                        total.max(0.0)
+                    } else {
+                        total
+                    };
                 for (s, v) in term_sums.iter_mut().zip(t) {
                     *s += *v as f64;
                 }

@@ -109,3 +109,21 @@ fn config_errors_name_the_key() {
     assert!(e.contains("friction"), "{e}");
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn init_from_starts_with_another_runs_weights() {
+    let assets = default_assets_dir();
+    let a = dir("init-a");
+    let mut cfg = tiny();
+    cfg.runner.iterations = 2;
+    let mut r = Runner::new(cfg.clone(), &a, &assets).unwrap();
+    r.run(|_| {}).unwrap();
+    let obs: Vec<f32> = (0..2 * OBS_DIM).map(|i| (i % 13) as f32 / 6.0 - 1.0).collect();
+    let want = r.mean_actions(&obs);
+    cfg.runner.init_from = Some(a.clone());
+    cfg.env.randomization.dynamics.enabled = false;
+    let b = Runner::new(cfg, &dir("init-b"), &assets).unwrap();
+    assert_eq!(b.iteration, 0);
+    assert_eq!(b.mean_actions(&obs), want);
+    std::fs::remove_dir_all(&a).ok();
+}
