@@ -46,6 +46,8 @@ fn main() {
         )
         .init();
     let cli = Cli::parse();
+    // Before any worker thread exists, so all of them inherit it (see flush_denormals).
+    drdp_rl::flush_denormals();
     let result = match cli.command {
         Command::Sim { command } => sim_cmd::run(command),
         Command::Motions { command } => motions_cmd::run(command),

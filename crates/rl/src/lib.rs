@@ -17,3 +17,19 @@ pub mod policy;
 pub mod ppo;
 pub mod runner;
 pub mod storage;
+
+/// Flushes subnormal floats to zero (FTZ + DAZ in MXCSR) on this thread and on every thread
+/// it creates later (threads inherit the floating-point environment), i.e. libtorch's and
+/// rayon's workers when called first. Without it, the update slowed 4× after ~100
+/// iterations: Adam moments of dead discriminator units decay into subnormals, which the CPU
+/// handles in microcode.
+pub fn flush_denormals() {
+    #[cfg(target_arch = "x86_64")]
+    #[allow(deprecated)]
+    // SAFETY: setting the FTZ (bit 15) and DAZ (bit 6) flags only changes how subnormal
+    // results are rounded; it cannot violate memory safety.
+    unsafe {
+        use std::arch::x86_64::{_mm_getcsr, _mm_setcsr};
+        _mm_setcsr(_mm_getcsr() | 0x8040);
+    }
+}

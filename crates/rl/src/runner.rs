@@ -103,6 +103,7 @@ impl Runner {
     /// A fresh run writing into `out`.
     pub fn new(cfg: ExpertConfig, out: &Path, assets: &Path) -> Result<Runner, TrainError> {
         cfg.validate().map_err(|e| TrainError::Config(e.0))?;
+        crate::flush_denormals();
         tch::set_num_threads(cfg.runner.torch_threads as i32);
         let library = if cfg.amp.enabled || cfg.env.randomization.init_state.enabled {
             let dir = cfg
