@@ -205,8 +205,11 @@ impl Runner {
                 .parse::<u128>()
                 .map_err(|e| err(&ck.join("state.json"), e))?,
         );
-        if let Some(rb) = r.replay.as_mut() {
-            let t = read_tensors(&ck.join("replay.safetensors"))?;
+        // The replay buffer is large and optional: a checkpoint shipped without it (as in
+        // models/) resumes with an empty buffer, which is exact only from that point on.
+        let replay_file = ck.join("replay.safetensors");
+        if let (Some(rb), true) = (r.replay.as_mut(), replay_file.exists()) {
+            let t = read_tensors(&replay_file)?;
             let data = &t
                 .iter()
                 .find(|(n, _)| n == "replay")
