@@ -180,7 +180,11 @@ impl Runner {
             cfg,
         };
         if let Some(from) = init_from {
-            let ck = if from.join("checkpoint").join("state.json").exists() { from.join("checkpoint") } else { from };
+            let ck = if from.join("checkpoint").join("state.json").exists() {
+                from.join("checkpoint")
+            } else {
+                from
+            };
             runner.load_weights(&ck, false)?;
         }
         Ok(runner)
@@ -238,7 +242,13 @@ impl Runner {
         let st: RunState = read_json(&ck.join("state.json"))?;
         let file = ck.join("model.safetensors");
         let tensors = read_tensors(&file)?;
-        let find = |name: &str| tensors.iter().find(|(n, _)| n == name).map(|(_, t)| t).ok_or_else(|| err(&file, format!("missing tensor `{name}`")));
+        let find = |name: &str| {
+            tensors
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, t)| t)
+                .ok_or_else(|| err(&file, format!("missing tensor `{name}`")))
+        };
         let opt = &mut self.learner.opt;
         tch::no_grad(|| -> Result<(), CheckpointError> {
             for (i, (name, p)) in opt.params.iter_mut().enumerate() {

@@ -118,7 +118,9 @@ fn init_from_starts_with_another_runs_weights() {
     cfg.runner.iterations = 2;
     let mut r = Runner::new(cfg.clone(), &a, &assets).unwrap();
     r.run(|_| {}).unwrap();
-    let obs: Vec<f32> = (0..2 * OBS_DIM).map(|i| (i % 13) as f32 / 6.0 - 1.0).collect();
+    let obs: Vec<f32> = (0..2 * OBS_DIM)
+        .map(|i| (i % 13) as f32 / 6.0 - 1.0)
+        .collect();
     let want = r.mean_actions(&obs);
     cfg.runner.init_from = Some(a.clone());
     cfg.env.randomization.dynamics.enabled = false;

@@ -1,0 +1,106 @@
+//! Columns of the data files (SPEC §7) and `meta/info.json`.
+use arrow::datatypes::{DataType, Field, Schema};
+use drdp_sim::{ACTION_DIM, JOINT_NAMES, OBS_DIM, PRIVILEGED_DIM};
+use serde_json::{json, Value};
+use std::sync::Arc;
+
+pub const FPS: u32 = 50;
+pub const CHUNK_SIZE: usize = 1000;
+pub const TASK: &str = "walk following the velocity command";
+
+/// Vector features: (column, width).
+pub const VECTOR_FEATURES: [(&str, usize); 4] = [
+    ("observation.state", OBS_DIM),
+    ("observation.privileged", PRIVILEGED_DIM),
+    ("action", ACTION_DIM),
+    ("observation.command", 3),
+];
+
+pub fn data_path(chunk: usize, file: usize) -> String {
+    format!("data/chunk-{chunk:03}/file-{file:03}.parquet")
+}
+
+pub fn episodes_path(chunk: usize, file: usize) -> String {
+    format!("meta/episodes/chunk-{chunk:03}/file-{file:03}.parquet")
+}
+
+fn fixed(width: usize) -> DataType {
+    DataType::FixedSizeList(
+        Arc::new(Field::new("item", DataType::Float32, true)),
+        width as i32,
+    )
+}
+
+/// Arrow schema of a data file.
+pub fn data_schema() -> Arc<Schema> {
+    let mut fields: Vec<Field> = VECTOR_FEATURES
+        .iter()
+        .map(|(n, w)| Field::new(*n, fixed(*w), false))
+        .collect();
+    fields.extend([
+        Field::new("next.reward", DataType::Float32, false),
+        Field::new("next.done", DataType::Boolean, false),
+        Field::new("next.terminated", DataType::Boolean, false),
+        Field::new("next.timeout", DataType::Boolean, false),
+        Field::new("timestamp", DataType::Float32, false),
+        Field::new("frame_index", DataType::Int64, false),
+        Field::new("episode_index", DataType::Int64, false),
+        Field::new("index", DataType::Int64, false),
+        Field::new("task_index", DataType::Int64, false),
+    ]);
+    Arc::new(Schema::new(fields))
+}
+
+fn names_of(feature: &str) -> Value {
+    let joints: Vec<String> = JOINT_NAMES.iter().map(|s| s.to_string()).collect();
+    let pre = |p: &str| joints.iter().map(|j| format!("{p}{j}")).collect::<Vec<_>>();
+    let mut state: Vec<String> = vec!["gravity_x".into(), "gravity_y".into(), "gravity_z".into()];
+    state.extend(pre("q_"));
+    state.extend(pre("qd_"));
+    state.extend(["cmd_vx".into(), "cmd_vy".into(), "cmd_yaw_rate".into()]);
+    state.extend(pre("prev_action_"));
+    match feature {
+        "observation.state" => json!(state),
+        "observation.privileged" => {
+            let mut p: Vec<String> = [
+                "base_vx", "base_vy", "base_vz", "base_wx", "base_wy", "base_wz",
+            ]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+            p.extend(state);
+            json!(p)
+        }
+        "action" => json!(joints),
+        "observation.command" => json!(["vx", "vy", "yaw_rate"]),
+        _ => Value::Null,
+    }
+}
+
+/// The `features` object of info.json.
+pub fn features_json() -> Value {
+    let mut f = serde_json::Map::new();
+    for (n, w) in VECTOR_FEATURES {
+        f.insert(
+            n.into(),
+            json!({"dtype": "float32", "shape": [w], "names": names_of(n)}),
+        );
+    }
+    for (n, dtype) in [
+        ("next.reward", "float32"),
+        ("next.done", "bool"),
+        ("next.terminated", "bool"),
+        ("next.timeout", "bool"),
+        ("timestamp", "float32"),
+        ("frame_index", "int64"),
+        ("episode_index", "int64"),
+        ("index", "int64"),
+        ("task_index", "int64"),
+    ] {
+        f.insert(
+            n.into(),
+            json!({"dtype": dtype, "shape": [1], "names": null}),
+        );
+    }
+    Value::Object(f)
+}
