@@ -1,5 +1,6 @@
 //! The `drdp` binary: parses arguments and calls the library crates. Progress and logs go to
 //! stderr; with `--json`, a single JSON object goes to stdout.
+mod data_cmd;
 mod expert_cmd;
 mod motions_cmd;
 mod plot;
@@ -30,6 +31,13 @@ enum Command {
         #[command(subcommand)]
         command: expert_cmd::ExpertCommand,
     },
+    /// Collect demonstrations with the expert under one randomization setup (resumable).
+    Collect(data_cmd::CollectArgs),
+    /// Datasets: inspect, verify.
+    Dataset {
+        #[command(subcommand)]
+        command: data_cmd::DatasetCommand,
+    },
     /// Reference motions: synthesize, retarget BVH mocap, inspect clips.
     Motions {
         #[command(subcommand)]
@@ -52,6 +60,8 @@ fn main() {
         Command::Sim { command } => sim_cmd::run(command),
         Command::Motions { command } => motions_cmd::run(command),
         Command::Expert { command } => expert_cmd::run(command),
+        Command::Collect(a) => data_cmd::run_collect(a),
+        Command::Dataset { command } => data_cmd::run_dataset(command),
     };
     if let Err(e) = result {
         // One line: what failed and why, from the outermost context inwards.
