@@ -86,6 +86,9 @@ pub fn run_collect(a: CollectArgs) -> Result<()> {
         transitions_per_file: a.transitions_per_file,
         expert: format!("{} ({})", a.expert.display(), policy.meta.iteration),
     };
+    // Inference batches are small: one libtorch thread. More would spin in OpenMP between
+    // steps and steal the cores the environments need (27 % of the time, measured with perf).
+    tch::set_num_threads(1);
     let bar = ProgressBar::new(size);
     bar.set_style(
         ProgressStyle::with_template("{bar:30} {pos}/{len} transitions {per_sec} eta {eta}")

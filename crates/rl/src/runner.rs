@@ -353,6 +353,8 @@ impl Runner {
         let lerp = self.cfg.amp.task_lerp as f32;
         let scale = self.cfg.ppo.reward_scale as f32;
         self.storage.clear();
+        // Rollout: one libtorch thread, so OpenMP workers do not spin on the env cores.
+        tch::set_num_threads(1);
         let (mut track_sum, mut style_sum, mut task_sum) = (0.0f64, 0.0f64, 0.0f64);
         let mut term_sums = vec![0.0f64; drdp_sim::rewards::NUM_REWARD_TERMS];
         let mut pair = vec![0.0f32; n * 2 * AMP_FEATURE_DIM];
@@ -471,6 +473,7 @@ impl Runner {
         let rollout_s = t0.elapsed().as_secs_f64();
 
         let t1 = Instant::now();
+        tch::set_num_threads(self.cfg.runner.torch_threads as i32);
         let update = {
             let (lib, rb, rng) = (self.library.clone(), self.replay.as_ref(), &mut self.rng);
             let amp_norm = self.amp_norm.clone();
