@@ -1,0 +1,6 @@
+//! drdp-diffusion: the transformer diffusion policy (SPEC §6).
+//!
+//! - `schedule`: DDPM betas (squaredcos_cap_v2, linear), DDPM and DDIM updates.
+//! - `model`: the denoiser (memory tokens + pre-norm Transformer decoder).
+pub mod model;
+pub mod schedule;

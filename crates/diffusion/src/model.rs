@@ -1,0 +1,221 @@
+//! The denoiser of SPEC §6 (DiffuseLoco / diffusion_policy style): memory tokens from a
+//! 2-layer MLP per observation step, a 2-layer MLP on the command, and a sinusoidal
+//! diffusion-step embedding; pre-norm Transformer decoder layers (self-attention over the noisy
+//! action sequence, cross-attention to the memory, GELU feed-forward); a linear head
+//! predicting the noise. Parameter names follow PyTorch (`obs_encoder.0.weight`,
+//! `layers.3.cross_attn.q.weight`, …) for safetensors checkpoints.
+use serde::{Deserialize, Serialize};
+use tch::nn::{self, Module};
+use tch::{Kind, Tensor};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelConfig {
+    pub obs_dim: i64,
+    pub act_dim: i64,
+    pub cmd_dim: i64,
+    /// Observation history length (SPEC: 8).
+    pub n_obs: i64,
+    /// Predicted action sequence length (SPEC: 16).
+    pub horizon: i64,
+    pub d_model: i64,
+    pub heads: i64,
+    pub layers: i64,
+    pub ff_dim: i64,
+    pub dropout: f64,
+}
+
+impl Default for ModelConfig {
+    /// The paper's model (SPEC §6).
+    fn default() -> Self {
+        ModelConfig {
+            obs_dim: 63,
+            act_dim: 19,
+            cmd_dim: 3,
+            n_obs: 8,
+            horizon: 16,
+            d_model: 256,
+            heads: 8,
+            layers: 6,
+            ff_dim: 1024,
+            dropout: 0.0,
+        }
+    }
+}
+
+struct Attention {
+    q: nn::Linear,
+    k: nn::Linear,
+    v: nn::Linear,
+    o: nn::Linear,
+    heads: i64,
+}
+
+impl Attention {
+    fn new(p: nn::Path, d: i64, heads: i64) -> Attention {
+        let l = |n: &str| nn::linear(&p / n, d, d, Default::default());
+        Attention {
+            q: l("q"),
+            k: l("k"),
+            v: l("v"),
+            o: l("o"),
+            heads,
+        }
+    }
+    /// Attention of queries from `x` `[B, Lq, d]` over keys/values from `kv` `[B, Lk, d]`.
+    fn forward(&self, x: &Tensor, kv: &Tensor) -> Tensor {
+        let (b, lq, d) = x.size3().expect("[B, L, d]");
+        let lk = kv.size()[1];
+        let dh = d / self.heads;
+        let split = |t: Tensor, l: i64| t.view([b, l, self.heads, dh]).transpose(1, 2);
+        let q = split(self.q.forward(x), lq);
+        let k = split(self.k.forward(kv), lk);
+        let v = split(self.v.forward(kv), lk);
+        let y = Tensor::scaled_dot_product_attention(
+            &q,
+            &k,
+            &v,
+            None::<Tensor>,
+            0.0,
+            false,
+            None,
+            false,
+        );
+        self.o
+            .forward(&y.transpose(1, 2).contiguous().view([b, lq, d]))
+    }
+}
+
+struct DecoderLayer {
+    ln1: nn::LayerNorm,
+    self_attn: Attention,
+    ln2: nn::LayerNorm,
+    cross_attn: Attention,
+    ln3: nn::LayerNorm,
+    ff1: nn::Linear,
+    ff2: nn::Linear,
+    dropout: f64,
+}
+
+impl DecoderLayer {
+    fn new(p: nn::Path, c: &ModelConfig) -> DecoderLayer {
+        let ln = |n: &str| nn::layer_norm(&p / n, vec![c.d_model], Default::default());
+        DecoderLayer {
+            ln1: ln("ln1"),
+            self_attn: Attention::new(&p / "self_attn", c.d_model, c.heads),
+            ln2: ln("ln2"),
+            cross_attn: Attention::new(&p / "cross_attn", c.d_model, c.heads),
+            ln3: ln("ln3"),
+            ff1: nn::linear(&p / "ff1", c.d_model, c.ff_dim, Default::default()),
+            ff2: nn::linear(&p / "ff2", c.ff_dim, c.d_model, Default::default()),
+            dropout: c.dropout,
+        }
+    }
+    /// Pre-norm: x + SA(LN x), + CA(LN x, memory), + FF(LN x).
+    fn forward(&self, x: &Tensor, memory: &Tensor, train: bool) -> Tensor {
+        let h = self.ln1.forward(x);
+        let x = x + self.self_attn.forward(&h, &h).dropout(self.dropout, train);
+        let x = &x
+            + self
+                .cross_attn
+                .forward(&self.ln2.forward(&x), memory)
+                .dropout(self.dropout, train);
+        let f = self
+            .ff2
+            .forward(&self.ff1.forward(&self.ln3.forward(&x)).gelu("none"));
+        &x + f.dropout(self.dropout, train)
+    }
+}
+
+fn mlp2(p: nn::Path, input: i64, d: i64) -> nn::Sequential {
+    nn::seq()
+        .add(nn::linear(&p / "0", input, d, Default::default()))
+        .add_fn(|x| x.gelu("none"))
+        .add(nn::linear(&p / "2", d, d, Default::default()))
+}
+
+/// Sinusoidal embedding of diffusion steps `t` `[B]` → `[B, dim]` (sin half, cos half).
+pub fn sinusoidal_embedding(t: &Tensor, dim: i64) -> Tensor {
+    let half = dim / 2;
+    let freqs = (Tensor::arange(half, (Kind::Float, t.device()))
+        * (-(10000f64.ln()) / (half - 1).max(1) as f64))
+        .exp();
+    let args = t.to_kind(Kind::Float).unsqueeze(1) * freqs.unsqueeze(0);
+    Tensor::cat(&[args.sin(), args.cos()], 1)
+}
+
+pub struct Denoiser {
+    pub cfg: ModelConfig,
+    obs_encoder: nn::Sequential,
+    cmd_encoder: nn::Sequential,
+    time_mlp: nn::Sequential,
+    action_in: nn::Linear,
+    action_pos: Tensor,
+    memory_pos: Tensor,
+    layers: Vec<DecoderLayer>,
+    ln_f: nn::LayerNorm,
+    head: nn::Linear,
+}
+
+impl Denoiser {
+    pub fn new(p: &nn::Path, cfg: &ModelConfig) -> Denoiser {
+        let d = cfg.d_model;
+        Denoiser {
+            obs_encoder: mlp2(p / "obs_encoder", cfg.obs_dim, d),
+            cmd_encoder: mlp2(p / "cmd_encoder", cfg.cmd_dim, d),
+            time_mlp: mlp2(p / "time_mlp", d, d),
+            action_in: nn::linear(p / "action_in", cfg.act_dim, d, Default::default()),
+            action_pos: p.var(
+                "action_pos",
+                &[1, cfg.horizon, d],
+                nn::Init::Randn {
+                    mean: 0.0,
+                    stdev: 0.02,
+                },
+            ),
+            memory_pos: p.var(
+                "memory_pos",
+                &[1, cfg.n_obs + 2, d],
+                nn::Init::Randn {
+                    mean: 0.0,
+                    stdev: 0.02,
+                },
+            ),
+            layers: (0..cfg.layers)
+                .map(|i| DecoderLayer::new(p / "layers" / i.to_string(), cfg))
+                .collect(),
+            ln_f: nn::layer_norm(p / "ln_f", vec![d], Default::default()),
+            head: nn::linear(p / "head", d, cfg.act_dim, Default::default()),
+            cfg: cfg.clone(),
+        }
+    }
+
+    /// Memory tokens `[B, n_obs + 2, d]`: the observation steps, the command, the step.
+    pub fn memory(&self, obs: &Tensor, cmd: &Tensor, t: &Tensor) -> Tensor {
+        let obs_tokens = self.obs_encoder.forward(obs);
+        let cmd_token = self.cmd_encoder.forward(cmd).unsqueeze(1);
+        let time_token = self
+            .time_mlp
+            .forward(&sinusoidal_embedding(t, self.cfg.d_model))
+            .unsqueeze(1);
+        Tensor::cat(&[obs_tokens, cmd_token, time_token], 1) + &self.memory_pos
+    }
+
+    /// Predicted noise `[B, H, A]` for noisy actions `[B, H, A]` at steps `t` `[B]`, given the
+    /// observation history `[B, n_obs, obs]` and the command `[B, cmd]`.
+    pub fn forward(
+        &self,
+        noisy: &Tensor,
+        t: &Tensor,
+        obs: &Tensor,
+        cmd: &Tensor,
+        train: bool,
+    ) -> Tensor {
+        let memory = self.memory(obs, cmd, t);
+        let mut x = self.action_in.forward(noisy) + &self.action_pos;
+        for layer in &self.layers {
+            x = layer.forward(&x, &memory, train);
+        }
+        self.head.forward(&self.ln_f.forward(&x))
+    }
+}
