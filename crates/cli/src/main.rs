@@ -1,6 +1,7 @@
 //! The `drdp` binary: parses arguments and calls the library crates. Progress and logs go to
 //! stderr; with `--json`, a single JSON object goes to stdout.
 mod data_cmd;
+mod dp_cmd;
 mod expert_cmd;
 mod motions_cmd;
 mod plot;
@@ -38,6 +39,11 @@ enum Command {
         #[command(subcommand)]
         command: data_cmd::DatasetCommand,
     },
+    /// The diffusion policy: schedule, bench.
+    Dp {
+        #[command(subcommand)]
+        command: dp_cmd::DpCommand,
+    },
     /// Reference motions: synthesize, retarget BVH mocap, inspect clips.
     Motions {
         #[command(subcommand)]
@@ -61,6 +67,7 @@ fn main() {
         Command::Motions { command } => motions_cmd::run(command),
         Command::Expert { command } => expert_cmd::run(command),
         Command::Collect(a) => data_cmd::run_collect(a),
+        Command::Dp { command } => dp_cmd::run(command),
         Command::Dataset { command } => data_cmd::run_dataset(command),
     };
     if let Err(e) = result {
