@@ -4,3 +4,7 @@
 //! - `model`: the denoiser (memory tokens + pre-norm Transformer decoder).
 pub mod model;
 pub mod schedule;
+pub mod ema;
+pub mod lr;
+pub mod normalize;
+pub mod trainer;
