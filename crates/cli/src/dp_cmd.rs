@@ -41,7 +41,9 @@ pub struct BenchArgs {
 pub fn run(cmd: DpCommand) -> Result<()> {
     match cmd {
         DpCommand::Schedule(a) => {
-            let kind = BetaSchedule::parse(&a.beta).ok_or_else(|| anyhow::anyhow!("--beta `{}`: use squaredcos_cap_v2 or linear", a.beta))?;
+            let kind = BetaSchedule::parse(&a.beta).ok_or_else(|| {
+                anyhow::anyhow!("--beta `{}`: use squaredcos_cap_v2 or linear", a.beta)
+            })?;
             anyhow::ensure!(a.train_steps >= 1, "--train-steps must be ≥ 1");
             let s = Schedule::new(kind, a.train_steps);
             let mut out = json!({ "beta": a.beta, "train_steps": a.train_steps, "alphas_cumprod": s.alphas_cumprod });
@@ -73,7 +75,16 @@ fn bench(a: BenchArgs) -> Result<()> {
             for (i, &t) in steps.iter().enumerate() {
                 let tt = Tensor::full([1], t as i64, (Kind::Int64, Device::Cpu));
                 let eps = model.forward(&x, &tt, &obs, &cmd, false);
-                x = ddim_step(&sched, &x, &eps, t, steps.get(i + 1).copied(), 0.0, None, true);
+                x = ddim_step(
+                    &sched,
+                    &x,
+                    &eps,
+                    t,
+                    steps.get(i + 1).copied(),
+                    0.0,
+                    None,
+                    true,
+                );
             }
             x
         })
@@ -97,7 +108,9 @@ fn bench(a: BenchArgs) -> Result<()> {
         let noise = Tensor::randn([b, cfg.horizon, cfg.act_dim], opts);
         let x = Tensor::randn([b, cfg.horizon, cfg.act_dim], opts);
         let t = Tensor::randint(100, [b], (Kind::Int64, Device::Cpu));
-        let loss = (model.forward(&x, &t, &obs, &cmd, true) - noise).square().mean(Kind::Float);
+        let loss = (model.forward(&x, &t, &obs, &cmd, true) - noise)
+            .square()
+            .mean(Kind::Float);
         opt.backward_step(&loss);
     };
     step(&mut opt);

@@ -19,9 +19,18 @@ pub struct Ema {
 
 impl Ema {
     pub fn new(vs: &nn::VarStore, power: f64, max_decay: f64) -> Ema {
-        let mut shadow: Vec<(String, Tensor)> = vs.variables().into_iter().map(|(n, t)| (n, t.detach().copy())).collect();
+        let mut shadow: Vec<(String, Tensor)> = vs
+            .variables()
+            .into_iter()
+            .map(|(n, t)| (n, t.detach().copy()))
+            .collect();
         shadow.sort_by(|a, b| a.0.cmp(&b.0));
-        Ema { shadow, power, max_decay, step: 0 }
+        Ema {
+            shadow,
+            power,
+            max_decay,
+            step: 0,
+        }
     }
 
     /// shadow ← d·shadow + (1 − d)·weights, after an optimizer step.

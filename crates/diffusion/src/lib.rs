@@ -2,9 +2,10 @@
 //!
 //! - `schedule`: DDPM betas (squaredcos_cap_v2, linear), DDPM and DDIM updates.
 //! - `model`: the denoiser (memory tokens + pre-norm Transformer decoder).
-pub mod model;
-pub mod schedule;
 pub mod ema;
 pub mod lr;
+pub mod model;
 pub mod normalize;
+pub mod policy;
+pub mod schedule;
 pub mod trainer;

@@ -28,7 +28,11 @@ impl MinMax {
         for r in rows.chunks_mut(d) {
             for i in 0..d {
                 let span = self.max[i] - self.min[i];
-                r[i] = if span > 1e-6 { 2.0 * (r[i] - self.min[i]) / span - 1.0 } else { 0.0 };
+                r[i] = if span > 1e-6 {
+                    2.0 * (r[i] - self.min[i]) / span - 1.0
+                } else {
+                    0.0
+                };
             }
         }
     }
@@ -37,7 +41,11 @@ impl MinMax {
         for r in rows.chunks_mut(d) {
             for i in 0..d {
                 let span = self.max[i] - self.min[i];
-                r[i] = if span > 1e-6 { (r[i] + 1.0) * 0.5 * span + self.min[i] } else { self.min[i] };
+                r[i] = if span > 1e-6 {
+                    (r[i] + 1.0) * 0.5 * span + self.min[i]
+                } else {
+                    self.min[i]
+                };
             }
         }
     }

@@ -87,17 +87,28 @@ impl Trainer {
         tch::manual_seed(cfg.seed as i64);
         let vs = nn::VarStore::new(Device::Cpu);
         let model = Denoiser::new(&vs.root(), &cfg.model);
-        let opt = nn::AdamW { beta1: cfg.beta1, beta2: cfg.beta2, wd: cfg.weight_decay, ..Default::default() }.build(&vs, cfg.learning_rate)?;
+        let opt = nn::AdamW {
+            beta1: cfg.beta1,
+            beta2: cfg.beta2,
+            wd: cfg.weight_decay,
+            ..Default::default()
+        }
+        .build(&vs, cfg.learning_rate)?;
         let ema = Ema::new(&vs, cfg.ema_power, cfg.ema_max_decay);
         let (od, ad) = (cfg.model.obs_dim as usize, cfg.model.act_dim as usize);
         let mut obs = data.column("observation.state").to_vec();
         let mut act = data.column("action").to_vec();
         let mut cmd = data.column("observation.command").to_vec();
-        let norms = Normalizers { obs: MinMax::fit(&obs, od), action: MinMax::fit(&act, ad), command: MinMax::fit(&cmd, 3) };
+        let norms = Normalizers {
+            obs: MinMax::fit(&obs, od),
+            action: MinMax::fit(&act, ad),
+            command: MinMax::fit(&cmd, 3),
+        };
         norms.obs.normalize(&mut obs);
         norms.action.normalize(&mut act);
         norms.command.normalize(&mut cmd);
-        let sampler = WindowSampler::new(data, cfg.model.n_obs as usize, cfg.model.horizon as usize);
+        let sampler =
+            WindowSampler::new(data, cfg.model.n_obs as usize, cfg.model.horizon as usize);
         Ok(Trainer {
             sched: Schedule::new(cfg.beta_schedule, cfg.diffusion_steps),
             rng: ChaCha8Rng::seed_from_u64(cfg.seed),
@@ -118,8 +129,16 @@ impl Trainer {
     /// A batch of windows: (obs history, command at t, actions), normalized.
     fn batch(&mut self) -> (Tensor, Tensor, Tensor) {
         let m = &self.cfg.model;
-        let (od, ad, b) = (m.obs_dim as usize, m.act_dim as usize, self.cfg.batch as usize);
-        let (mut o, mut c, mut a) = (Vec::with_capacity(b * m.n_obs as usize * od), Vec::with_capacity(b * 3), Vec::with_capacity(b * m.horizon as usize * ad));
+        let (od, ad, b) = (
+            m.obs_dim as usize,
+            m.act_dim as usize,
+            self.cfg.batch as usize,
+        );
+        let (mut o, mut c, mut a) = (
+            Vec::with_capacity(b * m.n_obs as usize * od),
+            Vec::with_capacity(b * 3),
+            Vec::with_capacity(b * m.horizon as usize * ad),
+        );
         for _ in 0..b {
             let i = self.rng.random_range(0..self.sampler.len());
             let (oi, ai) = self.sampler.window(i);
@@ -143,13 +162,20 @@ impl Trainer {
     pub fn train_step(&mut self) -> f64 {
         let (obs, cmd, x0) = self.batch();
         let b = self.cfg.batch as usize;
-        let t: Vec<usize> = (0..b).map(|_| self.rng.random_range(0..self.sched.train_steps())).collect();
+        let t: Vec<usize> = (0..b)
+            .map(|_| self.rng.random_range(0..self.sched.train_steps()))
+            .collect();
         let noise = Tensor::randn(x0.size(), (Kind::Float, Device::Cpu));
         let xt = self.sched.add_noise(&x0, &noise, &t);
         let tt = Tensor::from_slice(&t.iter().map(|&v| v as i64).collect::<Vec<_>>());
         let pred = self.model.forward(&xt, &tt, &obs, &cmd, true);
         let loss = (pred - noise).square().mean(Kind::Float);
-        let lr = cosine_with_warmup(self.step, self.cfg.warmup_steps, self.cfg.steps, self.cfg.learning_rate);
+        let lr = cosine_with_warmup(
+            self.step,
+            self.cfg.warmup_steps,
+            self.cfg.steps,
+            self.cfg.learning_rate,
+        );
         self.opt.set_lr(lr);
         self.opt.zero_grad();
         loss.backward();

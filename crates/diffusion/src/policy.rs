@@ -1,0 +1,224 @@
+//! The trained diffusion policy as a `BatchPolicy`: keeps each env's observation history,
+//! samples an action horizon with DDIM (or DDPM), executes the first `n_action` actions and
+//! replans (receding horizon, SPEC §6). Checkpoints: `model.safetensors` (EMA weights,
+//! PyTorch-style names) + `config.json` (training config and normalizers).
+use crate::model::Denoiser;
+use crate::schedule::{ddim_step, Schedule};
+use crate::trainer::{Normalizers, TrainConfig, Trainer};
+use drdp_sim::{BatchPolicy, ACTION_DIM, OBS_DIM};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::Path;
+use tch::nn;
+use tch::{Device, Kind, Tensor};
+
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct CheckpointError {
+    pub path: String,
+    pub message: String,
+}
+
+fn cerr(path: &Path, m: impl std::fmt::Display) -> CheckpointError {
+    CheckpointError {
+        path: path.display().to_string(),
+        message: m.to_string(),
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CheckpointMeta {
+    pub train: TrainConfig,
+    pub normalizers: Normalizers,
+    pub step: u64,
+}
+
+/// Writes the EMA weights and the metadata into `dir` (temp files, then rename).
+pub fn save_checkpoint(trainer: &Trainer, dir: &Path) -> Result<(), CheckpointError> {
+    std::fs::create_dir_all(dir).map_err(|e| cerr(dir, e))?;
+    let w = dir.join("model.safetensors.tmp");
+    Tensor::write_safetensors(&trainer.ema.shadow, &w).map_err(|e| cerr(&w, e))?;
+    std::fs::rename(&w, dir.join("model.safetensors")).map_err(|e| cerr(dir, e))?;
+    let meta = CheckpointMeta {
+        train: trainer.cfg.clone(),
+        normalizers: trainer.norms.clone(),
+        step: trainer.step,
+    };
+    let j = dir.join("config.json.tmp");
+    std::fs::write(&j, serde_json::to_string_pretty(&meta).expect("json"))
+        .map_err(|e| cerr(&j, e))?;
+    std::fs::rename(&j, dir.join("config.json")).map_err(|e| cerr(dir, e))
+}
+
+pub struct DpPolicy {
+    _vs: nn::VarStore,
+    model: Denoiser,
+    sched: Schedule,
+    pub meta: CheckpointMeta,
+    pub ddim_steps: usize,
+    pub n_action: usize,
+    history: Vec<VecDeque<Vec<f32>>>,
+    plans: Vec<VecDeque<Vec<f32>>>,
+    rng: ChaCha8Rng,
+}
+
+impl DpPolicy {
+    pub fn load(
+        dir: &Path,
+        ddim_steps: usize,
+        n_action: usize,
+        seed: u64,
+    ) -> Result<DpPolicy, CheckpointError> {
+        let cj = dir.join("config.json");
+        let meta: CheckpointMeta = serde_json::from_str(
+            &std::fs::read_to_string(&cj).map_err(|e| cerr(&cj, format!("cannot read: {e}")))?,
+        )
+        .map_err(|e| cerr(&cj, format!("malformed: {e}")))?;
+        let mut vs = nn::VarStore::new(Device::Cpu);
+        let model = Denoiser::new(&vs.root(), &meta.train.model);
+        let wf = dir.join("model.safetensors");
+        let tensors = Tensor::read_safetensors(&wf)
+            .map_err(|e| cerr(&wf, format!("not a readable safetensors file: {e}")))?;
+        for (name, mut var) in vs.variables() {
+            let src = tensors
+                .iter()
+                .find(|(n, _)| *n == name)
+                .ok_or_else(|| cerr(&wf, format!("missing tensor `{name}`")))?;
+            if src.1.size() != var.size() {
+                return Err(cerr(
+                    &wf,
+                    format!(
+                        "tensor `{name}` has shape {:?}, expected {:?}",
+                        src.1.size(),
+                        var.size()
+                    ),
+                ));
+            }
+            tch::no_grad(|| var.copy_(&src.1));
+        }
+        vs.freeze();
+        let m = &meta.train.model;
+        if m.obs_dim as usize != OBS_DIM || m.act_dim as usize != ACTION_DIM {
+            return Err(cerr(
+                &cj,
+                format!(
+                    "the model is {}→{}, the H1 task needs {OBS_DIM}→{ACTION_DIM}",
+                    m.obs_dim, m.act_dim
+                ),
+            ));
+        }
+        let n_action = n_action.clamp(1, m.horizon as usize);
+        Ok(DpPolicy {
+            sched: Schedule::new(meta.train.beta_schedule, meta.train.diffusion_steps),
+            _vs: vs,
+            model,
+            meta,
+            ddim_steps,
+            n_action,
+            history: vec![],
+            plans: vec![],
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        })
+    }
+
+    /// Samples normalized action horizons `[B, H, A]` for normalized inputs.
+    pub fn sample(&mut self, obs: &Tensor, cmd: &Tensor) -> Tensor {
+        let m = &self.meta.train.model;
+        let b = obs.size()[0];
+        let noise: Vec<f32> = (0..b * m.horizon * m.act_dim)
+            .map(|_| StandardNormal.sample(&mut self.rng))
+            .collect();
+        let mut x = Tensor::from_slice(&noise).view([b, m.horizon, m.act_dim]);
+        let steps = self.sched.ddim_timesteps(self.ddim_steps);
+        let clip = self.meta.train.clip_sample;
+        tch::no_grad(|| {
+            for (i, &t) in steps.iter().enumerate() {
+                let tt = Tensor::full([b], t as i64, (Kind::Int64, Device::Cpu));
+                let eps = self.model.forward(&x, &tt, obs, cmd, false);
+                x = ddim_step(
+                    &self.sched,
+                    &x,
+                    &eps,
+                    t,
+                    steps.get(i + 1).copied(),
+                    0.0,
+                    None,
+                    clip,
+                );
+            }
+        });
+        x
+    }
+}
+
+impl BatchPolicy for DpPolicy {
+    fn act(&mut self, obs: &[f32], _privileged: &[f32], actions: &mut [f32]) {
+        let n = obs.len() / OBS_DIM;
+        let n_obs = self.meta.train.model.n_obs as usize;
+        let horizon = self.meta.train.model.horizon as usize;
+        self.history.resize_with(n, VecDeque::new);
+        self.plans.resize_with(n, VecDeque::new);
+        let mut need = Vec::new();
+        for e in 0..n {
+            let mut o = obs[e * OBS_DIM..(e + 1) * OBS_DIM].to_vec();
+            self.meta.normalizers.obs.normalize(&mut o);
+            let h = &mut self.history[e];
+            if h.is_empty() {
+                // A new episode: pad the history with its first observation.
+                for _ in 0..n_obs - 1 {
+                    h.push_back(o.clone());
+                }
+            }
+            h.push_back(o);
+            while h.len() > n_obs {
+                h.pop_front();
+            }
+            if self.plans[e].is_empty() {
+                need.push(e);
+            }
+        }
+        if !need.is_empty() {
+            let b = need.len();
+            let mut ob = Vec::with_capacity(b * n_obs * OBS_DIM);
+            let mut cb = Vec::with_capacity(b * 3);
+            for &e in &need {
+                for f in &self.history[e] {
+                    ob.extend_from_slice(f);
+                }
+                let mut c = obs[e * OBS_DIM + 41..e * OBS_DIM + 44].to_vec();
+                self.meta.normalizers.command.normalize(&mut c);
+                cb.extend_from_slice(&c);
+            }
+            let x = self.sample(
+                &Tensor::from_slice(&ob).view([b as i64, n_obs as i64, OBS_DIM as i64]),
+                &Tensor::from_slice(&cb).view([b as i64, 3]),
+            );
+            let mut flat = Vec::<f32>::try_from(&x.flatten(0, -1)).expect("float");
+            self.meta.normalizers.action.denormalize(&mut flat);
+            for (k, &e) in need.iter().enumerate() {
+                for s in 0..self.n_action {
+                    let at = (k * horizon + s) * ACTION_DIM;
+                    self.plans[e].push_back(flat[at..at + ACTION_DIM].to_vec());
+                }
+            }
+        }
+        for e in 0..n {
+            let a = self.plans[e].pop_front().expect("a plan was made");
+            actions[e * ACTION_DIM..(e + 1) * ACTION_DIM].copy_from_slice(&a);
+        }
+    }
+
+    fn reset_env(&mut self, env: usize) {
+        if env < self.history.len() {
+            self.history[env].clear();
+            self.plans[env].clear();
+        }
+    }
+
+    fn name(&self) -> String {
+        format!("dp@{}", self.meta.step)
+    }
+}
