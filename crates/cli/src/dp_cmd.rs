@@ -14,6 +14,53 @@ pub enum DpCommand {
     Schedule(ScheduleArgs),
     /// Action latency (batch 1, 1 thread, DDIM) and training throughput of the paper-size model.
     Bench(BenchArgs),
+    /// Train a diffusion policy on one or more datasets.
+    Train(TrainArgs),
+    /// Evaluate a diffusion policy with the study's protocol (SPEC §5).
+    Eval(EvalArgs),
+}
+
+#[derive(Args)]
+pub struct TrainArgs {
+    /// Dataset folders, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    dataset: Vec<std::path::PathBuf>,
+    /// Training config (JSON or TOML of drdp_diffusion::trainer::TrainConfig); default: paper model.
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long)]
+    out: std::path::PathBuf,
+    /// Override the number of gradient steps.
+    #[arg(long)]
+    steps: Option<u64>,
+    /// Save a checkpoint every N steps.
+    #[arg(long, default_value_t = 1000)]
+    checkpoint_every: u64,
+    #[arg(long, default_value_t = 2)]
+    threads: i32,
+}
+
+#[derive(Args)]
+pub struct EvalArgs {
+    #[arg(long)]
+    checkpoint: std::path::PathBuf,
+    #[arg(long, default_value = "flat")]
+    target: String,
+    #[arg(long, default_value_t = 100)]
+    envs: usize,
+    #[arg(long, default_value_t = 10)]
+    ddim_steps: usize,
+    /// Actions executed per plan (receding horizon; the paper: 1).
+    #[arg(long, default_value_t = 1)]
+    n_action: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -54,7 +101,127 @@ pub fn run(cmd: DpCommand) -> Result<()> {
             Ok(())
         }
         DpCommand::Bench(a) => bench(a),
+        DpCommand::Train(a) => train(a),
+        DpCommand::Eval(a) => eval(a),
     }
+}
+
+fn train(a: TrainArgs) -> Result<()> {
+    use drdp_diffusion::trainer::{TrainConfig, Trainer};
+    anyhow::ensure!(
+        !a.dataset.is_empty(),
+        "--dataset: give at least one dataset folder"
+    );
+    let mut cfg = match &a.config {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+            if p.extension().is_some_and(|x| x == "json") {
+                serde_json::from_str::<TrainConfig>(&text)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
+            } else {
+                toml::from_str::<TrainConfig>(&text).map_err(|e| {
+                    anyhow::anyhow!(
+                        "{}: {}",
+                        p.display(),
+                        e.to_string().trim().replace('\n', " ")
+                    )
+                })?
+            }
+        }
+        None => TrainConfig::default(),
+    };
+    cfg.seed = a.seed;
+    if let Some(s) = a.steps {
+        cfg.steps = s;
+    }
+    tch::set_num_threads(a.threads);
+    let data = drdp_data::reader::load(
+        &a.dataset,
+        &["observation.state", "action", "observation.command"],
+    )?;
+    eprintln!(
+        "{} frames in {} episodes from {} dataset(s)",
+        data.frames(),
+        data.episode_ends.len(),
+        a.dataset.len()
+    );
+    let mut trainer = Trainer::new(cfg.clone(), &data)?;
+    std::fs::create_dir_all(&a.out)?;
+    let mut metrics = std::fs::File::create(a.out.join("metrics.jsonl"))?;
+    let bar = indicatif::ProgressBar::new(cfg.steps);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} steps {elapsed_precise} eta {eta} {msg}",
+        )
+        .expect("template"),
+    );
+    let t0 = Instant::now();
+    let mut losses = Vec::new();
+    for step in 1..=cfg.steps {
+        let loss = trainer.train_step();
+        anyhow::ensure!(
+            loss.is_finite(),
+            "the loss became {loss} at step {step}; the last checkpoint in {} is kept",
+            a.out.display()
+        );
+        losses.push((step as f64, loss));
+        use std::io::Write;
+        writeln!(
+            metrics,
+            "{}",
+            json!({"step": step, "loss": loss, "samples_per_s": step as f64 * cfg.batch as f64 / t0.elapsed().as_secs_f64()})
+        )?;
+        bar.set_position(step);
+        bar.set_message(format!("loss {loss:.4}"));
+        if step % a.checkpoint_every == 0 || step == cfg.steps {
+            drdp_diffusion::policy::save_checkpoint(&trainer, &a.out)?;
+        }
+    }
+    bar.finish();
+    let panel = crate::plot::Panel {
+        title: "diffusion loss (MSE on ε)".into(),
+        x_label: "step".into(),
+        series: vec![("loss".into(), losses)],
+    };
+    crate::plot::write_panels(&a.out.join("loss_curve"), &[panel], 1)?;
+    eprintln!(
+        "checkpoint in {}; loss curve in {}",
+        a.out.display(),
+        a.out.join("loss_curve.png").display()
+    );
+    Ok(())
+}
+
+fn eval(a: EvalArgs) -> Result<()> {
+    let target = drdp_eval::Target::parse(&a.target)?;
+    tch::set_num_threads(1);
+    let mut policy =
+        drdp_diffusion::policy::DpPolicy::load(&a.checkpoint, a.ddim_steps, a.n_action, a.seed)?;
+    let r = drdp_eval::evaluate(
+        &mut policy,
+        target,
+        a.envs,
+        a.seed,
+        a.threads,
+        &drdp_sim::default_assets_dir(),
+    )?;
+    if a.json {
+        println!("{}", serde_json::to_string(&r)?);
+    } else {
+        println!(
+            "{} on {}: success {:.3} ± {:.3}, tracking {:.3} ± {:.3} m/s, smoothness {:.2} ± {:.2}",
+            r.policy,
+            target.name(),
+            r.success_rate,
+            r.success_rate_std,
+            r.tracking,
+            r.tracking_std,
+            r.smoothness,
+            r.smoothness_std
+        );
+    }
+    Ok(())
 }
 
 fn bench(a: BenchArgs) -> Result<()> {
