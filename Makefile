@@ -24,8 +24,12 @@ demo: deps
 	./target/release/drdp sim rollout --policy zero --seconds 10 --randomize terrain,scale,init-state
 	./target/release/drdp sim bench --threads 2 --seconds 5
 	./target/release/drdp motions synth --out runs/demo/motions
-	./target/release/drdp expert train --config configs/quick/expert.toml --out runs/demo/expert --iterations 20 --resume
+	./target/release/drdp expert train --config configs/quick/expert-flat.toml --out runs/demo/expert --iterations 20 --resume
 	./target/release/drdp expert eval --checkpoint runs/demo/expert --target flat --envs 20
+	./target/release/drdp collect --expert runs/demo/expert --setup all --size 20K --out runs/demo/data-all-20K --transitions-per-file 10000
+	./target/release/drdp dataset verify runs/demo/data-all-20K
+	./target/release/drdp dp train --dataset runs/demo/data-all-20K --config configs/quick/dp-demo.toml --out runs/demo/dp --checkpoint-every 100
+	./target/release/drdp dp eval --checkpoint runs/demo/dp --target flat --envs 10 --ddim-steps 5
 
 bench: deps
 	$(CARGO) bench -p drdp-sim
