@@ -2,7 +2,7 @@
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use drdp_diffusion::model::{Denoiser, ModelConfig};
-use drdp_diffusion::schedule::{ddim_step, BetaSchedule, Schedule};
+use drdp_diffusion::schedule::{BetaSchedule, Schedule};
 use serde_json::json;
 use std::time::Instant;
 use tch::nn::{self, OptimizerConfig};
@@ -230,31 +230,14 @@ fn bench(a: BenchArgs) -> Result<()> {
     let vs = nn::VarStore::new(Device::Cpu);
     let model = Denoiser::new(&vs.root(), &cfg);
     let sched = Schedule::new(BetaSchedule::SquaredcosCapV2, 100);
-    let steps = sched.ddim_timesteps(a.ddim_steps);
     let opts = (Kind::Float, Device::Cpu);
     // Latency: one action = one full DDIM sampling at batch 1, one thread.
     tch::set_num_threads(1);
     let obs = Tensor::randn([1, cfg.n_obs, cfg.obs_dim], opts);
     let cmd = Tensor::randn([1, cfg.cmd_dim], opts);
     let sample = || {
-        tch::no_grad(|| {
-            let mut x = Tensor::randn([1, cfg.horizon, cfg.act_dim], opts);
-            for (i, &t) in steps.iter().enumerate() {
-                let tt = Tensor::full([1], t as i64, (Kind::Int64, Device::Cpu));
-                let eps = model.forward(&x, &tt, &obs, &cmd, false);
-                x = ddim_step(
-                    &sched,
-                    &x,
-                    &eps,
-                    t,
-                    steps.get(i + 1).copied(),
-                    0.0,
-                    None,
-                    true,
-                );
-            }
-            x
-        })
+        let x = Tensor::randn([1, cfg.horizon, cfg.act_dim], opts);
+        drdp_diffusion::policy::ddim_sample(&model, &sched, x, &obs, &cmd, a.ddim_steps, true)
     };
     for _ in 0..3 {
         let _ = sample();

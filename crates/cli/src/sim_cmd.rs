@@ -5,7 +5,7 @@ use drdp_sim::config::Family;
 use drdp_sim::model::{self, build_model, Ground, H1Layout};
 use drdp_sim::{default_assets_dir, EnvShared, SimConfig, VecEnv, ACTION_DIM, JOINT_NAMES};
 use serde_json::json;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(Subcommand)]
@@ -181,14 +181,12 @@ fn rollout(a: RolloutArgs) -> Result<()> {
     let mut final_height = 0.0;
     for _ in 0..steps {
         let height_before = venv.env(0).base_height_above_terrain();
-        let kicks_before = venv.env(0).params().kicks.clone();
         venv.step(&actions)?;
         steps_done += 1;
         ret += venv.reward[0] as f64;
         if venv.terminated[0] == 1 {
             terminated = true;
             final_height = height_before;
-            let _ = kicks_before;
             break;
         }
         final_height = venv.env(0).base_height_above_terrain();
@@ -273,6 +271,3 @@ fn bench(a: BenchArgs) -> Result<()> {
     }
     Ok(())
 }
-
-#[allow(dead_code)]
-fn _assert_path(_: &Path) {}

@@ -2,7 +2,7 @@
 //! observation (+0.6 with probability 0.7, −0.6 with 0.3), DDIM samples reproduce both modes
 //! in the right proportions — a mean regressor would put everything near +0.24.
 use drdp_diffusion::model::{Denoiser, ModelConfig};
-use drdp_diffusion::schedule::{ddim_step, BetaSchedule, Schedule};
+use drdp_diffusion::schedule::{BetaSchedule, Schedule};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tch::nn::{self, OptimizerConfig};
@@ -51,24 +51,8 @@ fn samples_reproduce_both_modes() {
     let n = 400;
     let obs = Tensor::randn([n, 2, 4], (Kind::Float, Device::Cpu));
     let cmd = Tensor::zeros([n, 3], (Kind::Float, Device::Cpu));
-    let mut x = Tensor::randn([n, 4, 2], (Kind::Float, Device::Cpu));
-    let steps = sched.ddim_timesteps(10);
-    tch::no_grad(|| {
-        for (i, &t) in steps.iter().enumerate() {
-            let tt = Tensor::full([n], t as i64, (Kind::Int64, Device::Cpu));
-            let eps = model.forward(&x, &tt, &obs, &cmd, false);
-            x = ddim_step(
-                &sched,
-                &x,
-                &eps,
-                t,
-                steps.get(i + 1).copied(),
-                0.0,
-                None,
-                true,
-            );
-        }
-    });
+    let noise = Tensor::randn([n, 4, 2], (Kind::Float, Device::Cpu));
+    let x = drdp_diffusion::policy::ddim_sample(&model, &sched, noise, &obs, &cmd, 10, true);
     let m: Vec<f32> = Vec::try_from(&x.mean_dim(&[1i64, 2][..], false, Kind::Float)).unwrap();
     let pos = m.iter().filter(|&&v| (v - 0.6).abs() < 0.2).count() as f64 / n as f64;
     let neg = m.iter().filter(|&&v| (v + 0.6).abs() < 0.2).count() as f64 / n as f64;
