@@ -131,26 +131,16 @@ impl DpPolicy {
         let noise: Vec<f32> = (0..b * m.horizon * m.act_dim)
             .map(|_| StandardNormal.sample(&mut self.rng))
             .collect();
-        let mut x = Tensor::from_slice(&noise).view([b, m.horizon, m.act_dim]);
-        let steps = self.sched.ddim_timesteps(self.ddim_steps);
-        let clip = self.meta.train.clip_sample;
-        tch::no_grad(|| {
-            for (i, &t) in steps.iter().enumerate() {
-                let tt = Tensor::full([b], t as i64, (Kind::Int64, Device::Cpu));
-                let eps = self.model.forward(&x, &tt, obs, cmd, false);
-                x = ddim_step(
-                    &self.sched,
-                    &x,
-                    &eps,
-                    t,
-                    steps.get(i + 1).copied(),
-                    0.0,
-                    None,
-                    clip,
-                );
-            }
-        });
-        x
+        let x = Tensor::from_slice(&noise).view([b, m.horizon, m.act_dim]);
+        ddim_sample(
+            &self.model,
+            &self.sched,
+            x,
+            obs,
+            cmd,
+            self.ddim_steps,
+            self.meta.train.clip_sample,
+        )
     }
 }
 
@@ -221,4 +211,35 @@ impl BatchPolicy for DpPolicy {
     fn name(&self) -> String {
         format!("dp@{}", self.meta.step)
     }
+}
+
+/// Deterministic DDIM (η = 0) from the noise `x` through `ddim_steps` steps.
+pub fn ddim_sample(
+    model: &Denoiser,
+    sched: &Schedule,
+    mut x: Tensor,
+    obs: &Tensor,
+    cmd: &Tensor,
+    ddim_steps: usize,
+    clip: bool,
+) -> Tensor {
+    let b = x.size()[0];
+    let steps = sched.ddim_timesteps(ddim_steps);
+    tch::no_grad(|| {
+        for (i, &t) in steps.iter().enumerate() {
+            let tt = Tensor::full([b], t as i64, (Kind::Int64, Device::Cpu));
+            let eps = model.forward(&x, &tt, obs, cmd, false);
+            x = ddim_step(
+                sched,
+                &x,
+                &eps,
+                t,
+                steps.get(i + 1).copied(),
+                0.0,
+                None,
+                clip,
+            );
+        }
+    });
+    x
 }
