@@ -109,14 +109,32 @@ pub fn write_meta(out: &Path, manifest: &Manifest) -> Result<()> {
         &meta.join("stats.json"),
         &serde_json::to_string_pretty(&stats).expect("json"),
     )?;
+    // LeRobot reads tasks.parquet with pandas and expects the task string as the index:
+    // pandas metadata marks the `task` column as the index.
+    let pandas = json!({
+        "index_columns": ["task"],
+        "column_indexes": [],
+        "columns": [
+            {"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64", "metadata": null},
+            {"name": "task", "field_name": "task", "pandas_type": "unicode", "numpy_type": "object", "metadata": null}
+        ],
+        "creator": {"library": "drdp", "version": env!("CARGO_PKG_VERSION")},
+        "pandas_version": "2.2.0"
+    });
+    let task_schema = Schema::new(vec![
+        Field::new("task_index", DataType::Int64, false),
+        Field::new("task", DataType::Utf8, false),
+    ])
+    .with_metadata(
+        [("pandas".to_string(), pandas.to_string())]
+            .into_iter()
+            .collect(),
+    );
     let tasks = RecordBatch::try_new(
-        Arc::new(Schema::new(vec![
-            Field::new("task", DataType::Utf8, false),
-            Field::new("task_index", DataType::Int64, false),
-        ])),
+        Arc::new(task_schema),
         vec![
-            Arc::new(StringArray::from(vec![TASK])),
             Arc::new(Int64Array::from(vec![0i64])),
+            Arc::new(StringArray::from(vec![TASK])),
         ],
     )
     .map_err(|e| DataError::Invalid(e.to_string()))?;
