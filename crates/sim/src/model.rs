@@ -76,7 +76,7 @@ pub struct H1Layout {
     pub floor_geom: usize,
     /// Collision geoms of the feet (capsules), for ground placement and contacts.
     pub foot_geoms: Vec<usize>,
-    /// Torque limits of the unscaled robot (N·m), from Menagerie's ctrlrange, joint order.
+    /// Torque limits of the unscaled robot (N·m): Menagerie's ctrlrange, joint order.
     pub torque_limits: [f64; NUM_JOINTS],
     /// Joint ranges (rad), joint order.
     pub joint_ranges: [[f64; 2]; NUM_JOINTS],
@@ -240,6 +240,10 @@ impl H1Layout {
         let jnt_range = model.jnt_range();
         let trnid = model.actuator_trnid();
         let mut joint_ranges = [[0.0; 2]; NUM_JOINTS];
+        // Menagerie's ctrlrange stays in the compiled model although MuJoCo no longer clamps
+        // with it (we clip, scaled by k⁴), and the editor does not scale actuators.
+        let ctrlrange = model.actuator_ctrlrange();
+        let mut torque_limits = [0.0; NUM_JOINTS];
         for (i, name) in JOINT_NAMES.iter().enumerate() {
             let j = model
                 .name_to_id(MjtObjBase::mjOBJ_JOINT, name)
@@ -257,6 +261,7 @@ impl H1Layout {
                 )));
             }
             joint_ranges[i] = jnt_range[j];
+            torque_limits[i] = ctrlrange[i][1];
         }
         let floor_geom = model
             .name_to_id(MjtObjBase::mjOBJ_GEOM, FLOOR_GEOM)
@@ -279,25 +284,13 @@ impl H1Layout {
             right_hand_body: body("right_elbow_link")?,
             floor_geom,
             foot_geoms,
-            torque_limits: menagerie_torque_limits(),
+            torque_limits,
             joint_ranges,
             nq,
             nv,
             nu,
         })
     }
-}
-
-/// Menagerie's ctrlrange per joint (N·m). We disable MuJoCo's clamp to scale these by k⁴,
-/// so they are kept here; `tests` checks them against the XML.
-pub fn menagerie_torque_limits() -> [f64; NUM_JOINTS] {
-    [
-        200.0, 200.0, 200.0, 300.0, 40.0, // left leg
-        200.0, 200.0, 200.0, 300.0, 40.0,  // right leg
-        200.0, // torso
-        40.0, 40.0, 18.0, 18.0, // left arm
-        40.0, 40.0, 18.0, 18.0, // right arm
-    ]
 }
 
 /// Reads the actuator ctrlrange of the unedited Menagerie model (for checks and `sim info`).

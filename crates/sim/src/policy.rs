@@ -1,7 +1,7 @@
 //! The interface every controller offers to the vector env: a batch of observations in,
 //! a batch of actions out. The expert (PPO actor), the diffusion policy and the zero policy
 //! implement it, so evaluation and data collection drive them all the same way.
-use crate::env::{ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
+use crate::env::{ACTION_DIM, OBS_DIM};
 
 pub trait BatchPolicy {
     /// `obs` is `[N][OBS_DIM]`, `privileged` `[N][PRIVILEGED_DIM]`; write `[N][ACTION_DIM]`.
@@ -17,7 +17,6 @@ pub struct ZeroPolicy;
 impl BatchPolicy for ZeroPolicy {
     fn act(&mut self, obs: &[f32], _privileged: &[f32], actions: &mut [f32]) {
         debug_assert_eq!(obs.len() / OBS_DIM * ACTION_DIM, actions.len());
-        let _ = PRIVILEGED_DIM;
         actions.iter_mut().for_each(|a| *a = 0.0);
     }
     fn name(&self) -> String {

@@ -1,7 +1,7 @@
 //! Behaviour of the H1 environment against the real model: facts, standing, kicks,
 //! randomization ranges, scale, terrain queries, determinism, config errors.
 use drdp_sim::config::{Family, Range};
-use drdp_sim::model::{self, menagerie_torque_limits, Ground, H1Layout};
+use drdp_sim::model::{self, Ground, H1Layout};
 use drdp_sim::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -33,7 +33,7 @@ fn model_facts_match_spec() {
     assert_eq!(JOINT_NAMES[18], "right_elbow");
     // Our torque limits are Menagerie's ctrlrange.
     let ctrl = model::menagerie_ctrlrange(&default_assets_dir()).unwrap();
-    for (i, lim) in menagerie_torque_limits().iter().enumerate() {
+    for (i, lim) in layout.torque_limits.iter().enumerate() {
         assert_eq!(ctrl[i], [-lim, *lim], "joint {}", JOINT_NAMES[i]);
     }
     assert_eq!(h1.model.opt().timestep, 0.005);
