@@ -105,8 +105,8 @@ pub struct AmpConfig {
     pub head_weight_decay: f64,
     /// Reference clips (`.npz`); default: the shipped set in `models/motions`.
     pub motions_dir: Option<PathBuf>,
-    /// Probability of reference-state init from a clip (else the default pose) — handled by
-    /// the env's init-state family; here, the clip weights by name (default: equal).
+    /// Per-clip sampling weights by clip name, for style transitions and reference-state
+    /// init (default: equal; clips not named get 1).
     pub clip_weights: Option<std::collections::BTreeMap<String, f64>>,
 }
 

@@ -365,26 +365,31 @@ impl Runner {
                 .map(|_| StandardNormal.sample(&mut self.rng))
                 .collect();
             let out = self.learner.act(&obs, &cobs, &noise);
-            let s_amp = self.venv.features.clone();
+            // s of each (s, s′) pair: the features before the step.
+            if self.amp_norm.is_some() {
+                for (p, f) in pair
+                    .chunks_mut(2 * AMP_FEATURE_DIM)
+                    .zip(self.venv.features.chunks(AMP_FEATURE_DIM))
+                {
+                    p[..AMP_FEATURE_DIM].copy_from_slice(f);
+                }
+            }
             self.venv
                 .step(&out.actions)
                 .expect("action buffer has the env's size");
             let mut rewards = vec![0.0f32; n];
             let mut style = vec![0.0f32; n];
             if let (Some(norm), Some(rb)) = (self.amp_norm.as_mut(), self.replay.as_mut()) {
-                for e in 0..n {
-                    let p = &mut pair[e * 2 * AMP_FEATURE_DIM..(e + 1) * 2 * AMP_FEATURE_DIM];
-                    p[..AMP_FEATURE_DIM]
-                        .copy_from_slice(&s_amp[e * AMP_FEATURE_DIM..(e + 1) * AMP_FEATURE_DIM]);
-                    p[AMP_FEATURE_DIM..].copy_from_slice(
-                        &self.venv.next_features[e * AMP_FEATURE_DIM..(e + 1) * AMP_FEATURE_DIM],
-                    );
+                for (p, f) in pair
+                    .chunks_mut(2 * AMP_FEATURE_DIM)
+                    .zip(self.venv.next_features.chunks(AMP_FEATURE_DIM))
+                {
+                    p[AMP_FEATURE_DIM..].copy_from_slice(f);
                 }
                 norm.update(&self.venv.next_features);
-                let mut normed = pair.clone();
-                norm.apply(&mut normed);
-                rb.push_rows(&normed);
-                let d = self.learner.disc_scores(&normed);
+                norm.apply(&mut pair);
+                rb.push_rows(&pair);
+                let d = self.learner.disc_scores(&pair);
                 for e in 0..n {
                     style[e] = style_reward(d[e]);
                 }
