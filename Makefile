@@ -14,22 +14,14 @@ deps:
 test: deps
 	$(CARGO) test --workspace --release
 
-# Until the study lands (issue 7), the demo shows the stages built so far: the model, standing
-# rollouts with and without randomization, the env speed, the reference motions, and a short
-# expert training run with its evaluation.
+# The quick study end to end with the shipped expert: collect 3 setups × 2 sizes, train a
+# small diffusion policy on each, evaluate on both targets, print the paper-layout table and
+# write the report (Markdown, LaTeX, CSV, plots). Resumable: rerun to continue after a kill.
 demo: deps
 	$(CARGO) build --release -p drdp-cli
-	./target/release/drdp sim info
-	./target/release/drdp sim rollout --policy zero --seconds 10 --randomize none
-	./target/release/drdp sim rollout --policy zero --seconds 10 --randomize terrain,scale,init-state
-	./target/release/drdp sim bench --threads 2 --seconds 5
-	./target/release/drdp motions synth --out runs/demo/motions
-	./target/release/drdp expert train --config configs/quick/expert-flat.toml --out runs/demo/expert --iterations 20 --resume
-	./target/release/drdp expert eval --checkpoint runs/demo/expert --target flat --envs 20
-	./target/release/drdp collect --expert runs/demo/expert --setup all --size 20K --out runs/demo/data-all-20K --transitions-per-file 10000
-	./target/release/drdp dataset verify runs/demo/data-all-20K
-	./target/release/drdp dp train --dataset runs/demo/data-all-20K --config configs/quick/dp-demo.toml --out runs/demo/dp --checkpoint-every 100
-	./target/release/drdp dp eval --checkpoint runs/demo/dp --target flat --envs 10 --ddim-steps 5
+	./target/release/drdp study --preset quick --out runs/study-quick
+	./target/release/drdp report runs/study-quick --out runs/study-quick/report > /dev/null
+	@echo "report: runs/study-quick/report/report.md (plots: runs/study-quick/report/normalized-*.png)"
 
 bench: deps
 	$(CARGO) bench -p drdp-sim

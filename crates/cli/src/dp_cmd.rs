@@ -148,6 +148,8 @@ fn train(a: TrainArgs) -> Result<()> {
     );
     let mut trainer = Trainer::new(cfg.clone(), &data)?;
     std::fs::create_dir_all(&a.out)?;
+    // A rerun starts over (same seed: the same numbers); the old marker must not survive it.
+    let _ = std::fs::remove_file(a.out.join(drdp_eval::study::TRAIN_DONE));
     let mut metrics = std::fs::File::create(a.out.join("metrics.jsonl"))?;
     let bar = indicatif::ProgressBar::new(cfg.steps);
     bar.set_style(
@@ -179,6 +181,12 @@ fn train(a: TrainArgs) -> Result<()> {
         }
     }
     bar.finish();
+    // The study's completion marker: the last step's checkpoint is on disk.
+    drdp_eval::study::write_atomic(
+        &a.out.join(drdp_eval::study::TRAIN_DONE),
+        serde_json::to_string(&json!({"steps": cfg.steps, "seconds": t0.elapsed().as_secs_f64()}))?
+            .as_bytes(),
+    )?;
     let panel = crate::plot::Panel {
         title: "diffusion loss (MSE on ε)".into(),
         x_label: "step".into(),

@@ -6,6 +6,7 @@ mod expert_cmd;
 mod motions_cmd;
 mod plot;
 mod sim_cmd;
+mod study_cmd;
 
 use clap::{Parser, Subcommand};
 
@@ -44,6 +45,10 @@ enum Command {
         #[command(subcommand)]
         command: dp_cmd::DpCommand,
     },
+    /// The study: collect → train → evaluate every cell of a preset's grid (resumable).
+    Study(study_cmd::StudyArgs),
+    /// The study's tables (Markdown, LaTeX, CSV) and plots, with the paper's numbers beside.
+    Report(study_cmd::ReportArgs),
     /// Reference motions: synthesize, retarget BVH mocap, inspect clips.
     Motions {
         #[command(subcommand)]
@@ -69,6 +74,8 @@ fn main() {
         Command::Collect(a) => data_cmd::run_collect(a),
         Command::Dp { command } => dp_cmd::run(command),
         Command::Dataset { command } => data_cmd::run_dataset(command),
+        Command::Study(a) => study_cmd::run_study(a),
+        Command::Report(a) => study_cmd::run_report(a),
     };
     if let Err(e) = result {
         // One line: what failed and why, from the outermost context inwards.

@@ -180,3 +180,99 @@ pub fn expert_curves(run: &Path) -> Result<std::path::PathBuf> {
     write_panels(&stem, &panels, 3)?;
     Ok(stem.with_extension("png"))
 }
+
+/// One grouped-bar panel: categories on x, one bar per group in each (values in [0, 1]).
+pub struct BarPanel {
+    pub title: String,
+    pub categories: Vec<String>,
+    /// (group name, one value per category; NaN = missing).
+    pub groups: Vec<(String, Vec<f64>)>,
+}
+
+fn draw_bars<DB: DrawingBackend>(
+    root: DrawingArea<DB, plotters::coord::Shift>,
+    panels: &[BarPanel],
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE).map_err(|e| anyhow!("{e:?}"))?;
+    let areas = root.split_evenly((panels.len(), 1));
+    let colors = [
+        RGBColor(70, 110, 190),
+        RGBColor(230, 140, 40),
+        RGBColor(60, 160, 90),
+        RGBColor(200, 60, 60),
+        RGBColor(140, 90, 180),
+    ];
+    for (panel, area) in panels.iter().zip(areas) {
+        let n = panel.categories.len().max(1);
+        let g = panel.groups.len().max(1);
+        let cats = panel.categories.clone();
+        let mut chart = ChartBuilder::on(&area)
+            .caption(&panel.title, ("sans-serif", 18))
+            .margin(8)
+            .x_label_area_size(40)
+            .y_label_area_size(40)
+            .build_cartesian_2d(0f64..n as f64, 0f64..1.05f64)
+            .map_err(|e| anyhow!("{e:?}"))?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .light_line_style(WHITE)
+            .y_labels(6)
+            .x_labels(n * 2 + 1)
+            .x_label_formatter(&|x| {
+                let k = (x - 0.5).round();
+                if (x - 0.5 - k).abs() < 1e-6 && k >= 0.0 && (k as usize) < cats.len() {
+                    crate::plot::short(&cats[k as usize])
+                } else {
+                    String::new()
+                }
+            })
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|e| anyhow!("{e:?}"))?;
+        let w = 0.8 / g as f64;
+        for (gi, (name, vals)) in panel.groups.iter().enumerate() {
+            let c = colors[gi % colors.len()];
+            chart
+                .draw_series(vals.iter().enumerate().filter(|(_, v)| v.is_finite()).map(
+                    |(k, v)| {
+                        let x0 = k as f64 + 0.1 + gi as f64 * w;
+                        Rectangle::new([(x0, 0.0), (x0 + w * 0.9, v.clamp(0.0, 1.05))], c.filled())
+                    },
+                ))
+                .map_err(|e| anyhow!("{e:?}"))?
+                .label(name.clone())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 10, y + 5)], c.filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()
+            .map_err(|e| anyhow!("{e:?}"))?;
+    }
+    root.present().map_err(|e| anyhow!("{e:?}"))?;
+    Ok(())
+}
+
+pub(crate) fn short(s: &str) -> String {
+    s.to_string()
+}
+
+/// Writes `stem.png` and `stem.svg` with the bar panels stacked vertically.
+pub fn write_bars(stem: &Path, panels: &[BarPanel]) -> Result<()> {
+    register_font();
+    let h = 280 * panels.len() as u32;
+    let png = stem.with_extension("png");
+    draw_bars(
+        BitMapBackend::new(&png, (1100, h)).into_drawing_area(),
+        panels,
+    )?;
+    let svg = stem.with_extension("svg");
+    draw_bars(SVGBackend::new(&svg, (1100, h)).into_drawing_area(), panels)?;
+    Ok(())
+}

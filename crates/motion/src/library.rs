@@ -101,6 +101,11 @@ impl MotionLibrary {
         &self.clips
     }
 
+    /// Every frame's AMP features, all clips concatenated (row-major, `AMP_FEATURE_DIM` wide).
+    pub fn all_features(&self) -> Vec<f32> {
+        self.features.concat()
+    }
+
     /// AMP features of frame `frame` of clip `clip`.
     pub fn frame_features(&self, clip: usize, frame: usize) -> &[f32] {
         &self.features[clip][frame * AMP_FEATURE_DIM..(frame + 1) * AMP_FEATURE_DIM]

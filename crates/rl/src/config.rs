@@ -108,6 +108,14 @@ pub struct AmpConfig {
     /// Per-clip sampling weights by clip name, for style transitions and reference-state
     /// init (default: equal; clips not named get 1).
     pub clip_weights: Option<std::collections::BTreeMap<String, f64>>,
+    /// (s, s′) pairs per discriminator step, policy and expert each (0: the PPO minibatch
+    /// size). The discriminator is ~85 % of the update's FLOPs, and it wins anyway.
+    pub disc_batch: usize,
+    /// Where the AMP-feature normalizer's statistics come from: "expert" (fitted once on the
+    /// reference clips, then fixed) or "policy" (running statistics of the policy's states).
+    /// With "policy", a policy that stands still has near-zero feature variance, every
+    /// walking clip frame lands far outside ±clip and the discriminator wins at once.
+    pub normalizer: String,
 }
 
 impl Default for AmpConfig {
@@ -122,6 +130,8 @@ impl Default for AmpConfig {
             head_weight_decay: 1e-1,
             motions_dir: None,
             clip_weights: None,
+            disc_batch: 0,
+            normalizer: "expert".into(),
         }
     }
 }
@@ -223,6 +233,9 @@ impl ExpertConfig {
         }
         if a.enabled && a.replay_size == 0 {
             return bad("amp.replay_size", "must be ≥ 1");
+        }
+        if a.normalizer != "expert" && a.normalizer != "policy" {
+            return bad("amp.normalizer", "must be \"expert\" or \"policy\"");
         }
         if a.disc_hidden.is_empty() || a.disc_hidden.iter().any(|&h| h <= 0) {
             return bad("amp.disc_hidden", "needs positive layer sizes");

@@ -18,6 +18,8 @@ pub struct Learner {
     pub lr: f64,
     pub cfg: PpoConfig,
     pub amp_grad_penalty: f64,
+    /// Pairs per discriminator step (0: the minibatch size).
+    pub amp_disc_batch: usize,
     pub obs_dim: usize,
     pub critic_dim: usize,
     pub act_dim: usize,
@@ -105,6 +107,7 @@ impl Learner {
             lr: cfg.learning_rate,
             cfg: cfg.clone(),
             amp_grad_penalty: amp.map_or(0.0, |(a, _)| a.grad_penalty),
+            amp_disc_batch: amp.map_or(0, |(a, _)| a.disc_batch),
             obs_dim,
             critic_dim,
             act_dim,
@@ -213,9 +216,13 @@ impl Learner {
                 );
                 let mut total = loss.total;
                 if let (Some(disc), Some(sample)) = (self.disc.as_ref(), amp_batch.as_mut()) {
-                    let (pol, exp) = sample(mb);
-                    let pol = tensor(&pol, mb, self.amp_dim);
-                    let exp = tensor(&exp, mb, self.amp_dim).set_requires_grad(true);
+                    let db = match self.amp_disc_batch {
+                        0 => mb,
+                        d => d.min(mb),
+                    };
+                    let (pol, exp) = sample(db);
+                    let pol = tensor(&pol, db, self.amp_dim);
+                    let exp = tensor(&exp, db, self.amp_dim).set_requires_grad(true);
                     let dp = disc.forward(&pol);
                     let de = disc.forward(&exp);
                     let l = lsgan_loss(&de, &dp);

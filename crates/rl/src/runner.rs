@@ -161,10 +161,13 @@ impl Runner {
                 .amp
                 .enabled
                 .then(|| ReplayBuffer::new(2 * AMP_FEATURE_DIM, cfg.amp.replay_size)),
-            amp_norm: cfg
-                .amp
-                .enabled
-                .then(|| Normalizer::new(AMP_FEATURE_DIM, clip)),
+            amp_norm: cfg.amp.enabled.then(|| {
+                let mut norm = Normalizer::new(AMP_FEATURE_DIM, clip);
+                if let (Some(lib), "expert") = (library.as_ref(), cfg.amp.normalizer.as_str()) {
+                    norm.update(&lib.all_features());
+                }
+                norm
+            }),
             obs_norm: Normalizer::new(OBS_DIM, clip),
             critic_norm: Normalizer::new(PRIVILEGED_DIM, clip),
             rng: ChaCha8Rng::seed_from_u64(episode_seed(cfg.seed, u64::MAX, 1)),
@@ -386,7 +389,9 @@ impl Runner {
                 {
                     p[AMP_FEATURE_DIM..].copy_from_slice(f);
                 }
-                norm.update(&self.venv.next_features);
+                if self.cfg.amp.normalizer == "policy" {
+                    norm.update(&self.venv.next_features);
+                }
                 norm.apply(&mut pair);
                 rb.push_rows(&pair);
                 let d = self.learner.disc_scores(&pair);

@@ -1,0 +1,333 @@
+//! `drdp study` and `drdp report`: the study's grid run stage by stage (each stage is a `drdp`
+//! subcommand run as a child process, so the study, a Slurm array task and a user typing the
+//! command by hand all do the same thing), and the paper-layout report.
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use drdp_eval::report::{self, Paper};
+use drdp_eval::study::{write_atomic, Stage, Study, StudyPreset};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+#[derive(Args)]
+pub struct StudyArgs {
+    /// `quick`, `paper` (configs/<preset>/study.toml) or the path of a study TOML.
+    #[arg(long, default_value = "quick")]
+    preset: String,
+    /// Study folder (default: runs/study-<preset name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Write Slurm job-array scripts into this folder instead of running.
+    #[arg(long)]
+    slurm: Option<PathBuf>,
+    /// Run one stage kind only (collect, train, eval, merge); with --index, one stage.
+    #[arg(long)]
+    stage: Option<String>,
+    #[arg(long)]
+    index: Option<usize>,
+    /// Stages run at once (each with the preset's threads). The numbers do not depend on it.
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct ReportArgs {
+    /// A study folder (with results.json).
+    study: PathBuf,
+    /// Report folder (default: STUDY/report).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn preset_path(p: &str) -> PathBuf {
+    let path = Path::new(p);
+    if path.extension().is_some_and(|e| e == "toml") || path.exists() {
+        return path.to_path_buf();
+    }
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../configs")
+        .join(p)
+        .join("study.toml")
+}
+
+pub fn run_study(a: StudyArgs) -> Result<()> {
+    let ppath = preset_path(&a.preset);
+    if !ppath.exists() {
+        bail!(
+            "--preset {}: no such preset ({} does not exist); use quick, paper or a study TOML",
+            a.preset,
+            ppath.display()
+        );
+    }
+    let ppath = std::fs::canonicalize(&ppath)?;
+    let preset = StudyPreset::from_file(&ppath)?;
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("runs/study-{}", preset.name)));
+    let study = Study::open(&out, preset)?;
+    let exe = std::env::current_exe().context("locating the drdp binary")?;
+    if let Some(dir) = &a.slurm {
+        let s = drdp_eval::slurm::write_slurm(&study, dir, &exe, &ppath)?;
+        for f in &s.files {
+            eprintln!("wrote {}", f.display());
+        }
+        eprintln!("submit with: bash {}", dir.join("submit.sh").display());
+        return Ok(());
+    }
+    let g = &study.grid;
+    let stages: Vec<Stage> = match a.stage.as_deref() {
+        None => g.stages(),
+        Some("merge") => Vec::new(),
+        Some(kind) => {
+            let all: Vec<Stage> = g
+                .stages()
+                .into_iter()
+                .filter(|s| {
+                    matches!(
+                        (kind, s),
+                        ("collect", Stage::Collect(_))
+                            | ("train", Stage::Train(_))
+                            | ("eval", Stage::Eval(_))
+                    )
+                })
+                .collect();
+            if all.is_empty() {
+                bail!("--stage {kind}: choose collect, train, eval or merge");
+            }
+            match a.index {
+                Some(i) if i < all.len() => vec![all[i]],
+                Some(i) => bail!(
+                    "--index {i}: the study has {} {kind} stages (0..{})",
+                    all.len(),
+                    all.len() - 1
+                ),
+                None => all,
+            }
+        }
+    };
+    run_stages(&study, &exe, &stages, a.jobs.max(1), a.stage.is_some())?;
+    if a.stage.is_none() || a.stage.as_deref() == Some("merge") {
+        let cells = study.write_results()?;
+        if a.json {
+            println!("{}", serde_json::to_string(&cells)?);
+        } else {
+            println!(
+                "{}",
+                report::markdown(&study.preset.name, &cells, &Paper::load())
+            );
+            eprintln!(
+                "results: {} and results.json; report: drdp report {}",
+                study.dir.join("results.csv").display(),
+                study.dir.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+struct Running {
+    stage: Stage,
+    child: Child,
+    started: Instant,
+}
+
+/// Runs the unfinished stages, at most `jobs` at a time, each once its dependency is done.
+/// `single`: a Slurm task or a `--stage` run: dependencies must already be finished.
+fn run_stages(
+    study: &Study,
+    exe: &Path,
+    stages: &[Stage],
+    jobs: usize,
+    single: bool,
+) -> Result<()> {
+    let g = &study.grid;
+    let logs = study.dir.join("logs");
+    std::fs::create_dir_all(&logs)?;
+    let mut todo: Vec<Stage> = stages
+        .iter()
+        .copied()
+        .filter(|s| !study.is_done(*s))
+        .collect();
+    let total = stages.len();
+    let skipped = total - todo.len();
+    if skipped > 0 {
+        eprintln!("{skipped} of {total} stages already finished; skipping them");
+    }
+    let mut running: Vec<Running> = Vec::new();
+    let mut finished = skipped;
+    let t0 = Instant::now();
+    while !todo.is_empty() || !running.is_empty() {
+        // Start what is ready.
+        while running.len() < jobs {
+            let ready = todo
+                .iter()
+                .position(|s| g.dependency(*s).is_none_or(|d| study.is_done(d)));
+            let Some(k) = ready else { break };
+            let st = todo.remove(k);
+            let cmd = study.command(st);
+            let log = logs.join(format!("{}.log", g.label(st).replace(' ', "-")));
+            let mut c = Command::new(exe);
+            c.args(&cmd.args);
+            c.stdout(if cmd.stdout_to.is_some() {
+                Stdio::piped()
+            } else {
+                Stdio::null()
+            });
+            if jobs == 1 {
+                c.stderr(Stdio::inherit());
+            } else {
+                c.stderr(std::fs::File::create(&log)?);
+            }
+            eprintln!(
+                "[{}/{}] {}",
+                finished + running.len() + 1,
+                total,
+                g.label(st)
+            );
+            let child = c
+                .spawn()
+                .with_context(|| format!("starting {}", exe.display()))?;
+            running.push(Running {
+                stage: st,
+                child,
+                started: Instant::now(),
+            });
+        }
+        if running.is_empty() {
+            let blocked: Vec<String> = todo.iter().map(|s| g.label(*s)).collect();
+            if single {
+                bail!(
+                    "cannot run {}: its input stage is not finished (run the earlier stage kind first)",
+                    blocked.join(", ")
+                );
+            }
+            bail!("stages blocked: {}", blocked.join(", "));
+        }
+        // Wait for one to end.
+        let mut ended = None;
+        while ended.is_none() {
+            for (i, r) in running.iter_mut().enumerate() {
+                if let Some(status) = r.child.try_wait()? {
+                    ended = Some((i, status));
+                    break;
+                }
+            }
+            if ended.is_none() {
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+        let (i, status) = ended.expect("one ended");
+        let mut r = running.swap_remove(i);
+        let label = g.label(r.stage);
+        if !status.success() {
+            for mut o in running.drain(..) {
+                let _ = o.child.wait();
+            }
+            let hint = if jobs == 1 {
+                String::new()
+            } else {
+                format!(
+                    "; its log: {}",
+                    logs.join(format!("{}.log", label.replace(' ', "-")))
+                        .display()
+                )
+            };
+            bail!("stage `{label}` failed ({status}){hint}; rerun the same command to resume");
+        }
+        let cmd = study.command(r.stage);
+        if let Some(to) = &cmd.stdout_to {
+            use std::io::Read;
+            let mut text = String::new();
+            r.child
+                .stdout
+                .take()
+                .expect("piped")
+                .read_to_string(&mut text)?;
+            write_atomic(to, text.trim().as_bytes())?;
+            if !study.is_done(r.stage) {
+                bail!(
+                    "stage `{label}` printed no valid result into {}",
+                    to.display()
+                );
+            }
+        }
+        finished += 1;
+        eprintln!(
+            "    done: {label} in {:.1} s (study {:.0} s)",
+            r.started.elapsed().as_secs_f64(),
+            t0.elapsed().as_secs_f64()
+        );
+    }
+    Ok(())
+}
+
+pub fn run_report(a: ReportArgs) -> Result<()> {
+    let (name, cells) = drdp_eval::study::read_results(&a.study)?;
+    let out = a.out.unwrap_or_else(|| a.study.join("report"));
+    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let paper = Paper::load();
+    let md = report::markdown(&name, &cells, &paper);
+    write_atomic(&out.join("report.md"), md.as_bytes())?;
+    write_atomic(
+        &out.join("tables.tex"),
+        report::latex(&cells, &paper).as_bytes(),
+    )?;
+    write_atomic(
+        &out.join("tables.csv"),
+        report::csv(&cells, &paper).as_bytes(),
+    )?;
+    let mut plots = Vec::new();
+    for target in ["flat", "randomized"] {
+        let norm = report::normalized(&cells, target);
+        if norm.is_empty() {
+            continue;
+        }
+        let (setups, sizes) = report::axes(&cells, target);
+        let cats: Vec<String> = setups
+            .iter()
+            .map(|s| report::setup_title(s).to_string())
+            .collect();
+        let panel = |title: &str, f: &dyn Fn(&report::Normalized) -> f64| crate::plot::BarPanel {
+            title: format!("{target} target: {title}"),
+            categories: cats.clone(),
+            groups: sizes
+                .iter()
+                .map(|size| {
+                    let vals = setups
+                        .iter()
+                        .map(|s| {
+                            norm.iter()
+                                .find(|n| &n.setup == s && &n.size == size)
+                                .map(f)
+                                .unwrap_or(f64::NAN)
+                        })
+                        .collect();
+                    (size.clone(), vals)
+                })
+                .collect(),
+        };
+        let stem = out.join(format!("normalized-{target}"));
+        crate::plot::write_bars(
+            &stem,
+            &[
+                panel("success rate", &|n| n.success),
+                panel("tracking (inverted, normalized)", &|n| n.tracking),
+                panel("smoothness (inverted, normalized)", &|n| n.smoothness),
+            ],
+        )?;
+        plots.push(stem.with_extension("png"));
+    }
+    println!("{md}");
+    eprintln!(
+        "report: {} (tables.tex, tables.csv{})",
+        out.join("report.md").display(),
+        plots
+            .iter()
+            .map(|p| format!(", {}", p.file_name().unwrap().to_string_lossy()))
+            .collect::<String>()
+    );
+    Ok(())
+}

@@ -1,0 +1,157 @@
+//! `evaluate`: N environments of a target, one episode each of 10 s at the target's command,
+//! with any `BatchPolicy` (the expert, a diffusion policy, the zero policy).
+use crate::metrics::{mean_std, EpisodeMetrics, Summary};
+use crate::target::Target;
+use drdp_sim::{
+    BatchPolicy, EnvShared, SimConfig, SimError, VecEnv, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM,
+};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::sync::Arc;
+
+/// Metrics of one policy on one target (means over episodes, with standard deviations).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct EvalResult {
+    pub target: Target,
+    pub policy: String,
+    pub episodes: usize,
+    pub steps: u32,
+    pub success_rate: f64,
+    pub success_rate_std: f64,
+    /// Mean over steps of ‖v_xy − v̂_xy‖ (base frame, m/s), averaged over episodes.
+    pub tracking: f64,
+    pub tracking_std: f64,
+    /// Σ_t ‖a_t − a_{t−1}‖² over the episode, averaged over episodes.
+    pub smoothness: f64,
+    pub smoothness_std: f64,
+    pub mean_episode_length_s: f64,
+}
+
+/// Runs `envs` environments of `target` for one episode each with `policy`.
+pub fn evaluate(
+    policy: &mut dyn BatchPolicy,
+    target: Target,
+    envs: usize,
+    seed: u64,
+    threads: usize,
+    assets: &Path,
+) -> Result<EvalResult, SimError> {
+    let cfg = target.config()?;
+    evaluate_with(policy, target, cfg, envs, seed, threads, assets)
+}
+
+/// As `evaluate`, with an explicit env config (tests use shorter episodes).
+pub fn evaluate_with(
+    policy: &mut dyn BatchPolicy,
+    target: Target,
+    cfg: SimConfig,
+    envs: usize,
+    seed: u64,
+    threads: usize,
+    assets: &Path,
+) -> Result<EvalResult, SimError> {
+    let steps = cfg.episode_steps();
+    let dt = cfg.control.policy_dt_s();
+    let shared: Arc<EnvShared> = EnvShared::new(cfg, assets)?;
+    let mut venv = VecEnv::new(shared, envs, seed, threads)?;
+    let mut actions = vec![0.0f32; envs * ACTION_DIM];
+    let mut eps = vec![EpisodeMetrics::default(); envs];
+    for e in 0..envs {
+        policy.reset_env(e);
+    }
+    for _ in 0..steps {
+        policy.act(&venv.obs, &venv.privileged, &mut actions);
+        venv.step(&actions)?;
+        for (e, ep) in eps.iter_mut().enumerate() {
+            // An env that just ended was reset: read its last state from the terminal buffer.
+            let ended = venv.terminated[e] == 1 || venv.timed_out[e] == 1;
+            let p = if ended {
+                &venv.terminal_privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM]
+            } else {
+                &venv.privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM]
+            };
+            // Privileged layout: base linear velocity first, the command inside the policy
+            // observation that follows it.
+            let cmd = &p[6 + OBS_DIM - 22..6 + OBS_DIM - 19];
+            ep.record(
+                [p[0], p[1]],
+                [cmd[0], cmd[1]],
+                &actions[e * ACTION_DIM..(e + 1) * ACTION_DIM],
+                venv.terminated[e] == 1,
+                venv.timed_out[e] == 1,
+            );
+        }
+    }
+    let s = Summary::of_episodes(&eps);
+    let lengths: Vec<f64> = eps.iter().map(|e| e.steps as f64 * dt).collect();
+    Ok(EvalResult {
+        target,
+        policy: policy.name(),
+        episodes: envs,
+        steps,
+        success_rate: s.success_rate,
+        success_rate_std: s.success_rate_std,
+        tracking: s.tracking,
+        tracking_std: s.tracking_std,
+        smoothness: s.smoothness,
+        smoothness_std: s.smoothness_std,
+        mean_episode_length_s: mean_std(&lengths).0,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use drdp_sim::{default_assets_dir, ZeroPolicy};
+
+    #[test]
+    fn zero_policy_on_flat_stands_but_does_not_track() {
+        let mut cfg = Target::Flat.config().unwrap();
+        cfg.episode.length_s = 2.0;
+        let r = evaluate_with(
+            &mut ZeroPolicy,
+            Target::Flat,
+            cfg,
+            4,
+            0,
+            1,
+            &default_assets_dir(),
+        )
+        .unwrap();
+        assert_eq!(r.success_rate, 1.0);
+        assert_eq!(r.steps, 100);
+        // Standing still against a 1 m/s command: tracking error ≈ 1 m/s.
+        assert!((r.tracking - 1.0).abs() < 0.1, "{r:?}");
+        assert_eq!(r.smoothness, 0.0);
+        assert!((r.mean_episode_length_s - 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_wild_policy_falls_and_is_not_smooth() {
+        struct Wild(u32);
+        impl BatchPolicy for Wild {
+            fn act(&mut self, _o: &[f32], _p: &[f32], a: &mut [f32]) {
+                self.0 += 1;
+                let s = if self.0 % 2 == 0 { 3.0 } else { -3.0 };
+                a.iter_mut().for_each(|x| *x = s);
+            }
+            fn name(&self) -> String {
+                "wild".into()
+            }
+        }
+        let mut cfg = Target::Flat.config().unwrap();
+        cfg.episode.length_s = 4.0;
+        let r = evaluate_with(
+            &mut Wild(0),
+            Target::Flat,
+            cfg,
+            3,
+            0,
+            1,
+            &default_assets_dir(),
+        )
+        .unwrap();
+        assert!(r.success_rate < 1.0, "{r:?}");
+        assert!(r.smoothness > 100.0, "{r:?}");
+    }
+}

@@ -1,0 +1,37 @@
+//! The two evaluation targets of the study (SPEC §5, paper §5): flat without randomization,
+//! and randomized (terrain + the milder evaluation dynamics ranges).
+use drdp_sim::{SimConfig, SimError};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Target {
+    Flat,
+    Randomized,
+}
+
+impl Target {
+    pub fn parse(s: &str) -> Result<Target, SimError> {
+        match s {
+            "flat" => Ok(Target::Flat),
+            "randomized" | "rough" => Ok(Target::Randomized),
+            other => Err(SimError::Config {
+                key: "target".into(),
+                message: format!("unknown target `{other}`; choose flat or randomized"),
+            }),
+        }
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Target::Flat => "flat",
+            Target::Randomized => "randomized",
+        }
+    }
+    /// The env preset of the target (`configs/env/eval-*.toml`).
+    pub fn config(self) -> Result<SimConfig, SimError> {
+        SimConfig::preset(match self {
+            Target::Flat => "eval-flat",
+            Target::Randomized => "eval-randomized",
+        })
+    }
+}

@@ -1,0 +1,168 @@
+//! The study's grid, its resume markers, and the Slurm scripts, without running any stage.
+use drdp_eval::study::{Evaluated, Grid, Stage, Study, StudyPreset, TRAIN_DONE};
+use std::path::Path;
+
+fn preset(dir: &Path, setups: &str) -> std::path::PathBuf {
+    std::fs::write(dir.join("dp.toml"), "steps = 10\n").unwrap();
+    let p = dir.join("study.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "name = \"t\"\nexpert = \"expert\"\nsetups = [{setups}]\nsizes = [\"1K\", \"2M\"]\n\
+             seeds = [1, 2, 3]\ntargets = [\"flat\", \"randomized\"]\n[dp]\nconfig = \"dp.toml\"\n"
+        ),
+    )
+    .unwrap();
+    p
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("drdp-grid-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn a_grid_of_8_setups_2_sizes_3_seeds_2_targets_expands_in_dependency_order() {
+    let d = tmp("paper");
+    let all = "\"none\", \"dynamics\", \"perturbations\", \"terrain\", \"scales\", \"init-state\", \"terrain+perturbations\", \"all\"";
+    let p = StudyPreset::from_file(&preset(&d, all)).unwrap();
+    let g = Grid::expand(&p).unwrap();
+    assert_eq!(g.datasets.len(), 8 * 2);
+    assert_eq!(g.trains.len(), 8 * 2 * 3);
+    assert_eq!(g.evals.len(), 2 + 8 * 2 * 3 * 2);
+    // Ids are unique and readable.
+    let mut ids: Vec<&str> = g.trains.iter().map(|t| t.id.as_str()).collect();
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), g.trains.len());
+    assert!(g
+        .trains
+        .iter()
+        .any(|t| t.id == "terrain+perturbations-2M-s3"));
+    // Dependencies: train ← its dataset, eval ← its policy, expert evals ← nothing.
+    let t = g.trains.iter().position(|t| t.id == "all-1K-s2").unwrap();
+    assert_eq!(g.datasets[g.trains[t].dataset].id, "all-1K");
+    assert_eq!(
+        g.dependency(Stage::Train(t)),
+        Some(Stage::Collect(g.trains[t].dataset))
+    );
+    assert_eq!(g.dependency(Stage::Eval(0)), None);
+    assert!(matches!(g.evals[0].policy, Evaluated::Expert));
+    let order = g.stages();
+    for (k, s) in order.iter().enumerate() {
+        if let Some(dep) = g.dependency(*s) {
+            assert!(order[..k].contains(&dep), "{s:?} before its dependency");
+        }
+    }
+}
+
+#[test]
+fn bad_presets_get_a_message_naming_the_key() {
+    let d = tmp("bad");
+    let e = StudyPreset::from_file(&preset(&d, "\"none\", \"gravity\"")).unwrap_err();
+    assert!(
+        e.to_string().contains("setups") && e.to_string().contains("gravity"),
+        "{e}"
+    );
+    let e = StudyPreset::from_file(&preset(&d, "")).unwrap_err();
+    assert!(e.to_string().contains("`setups` is empty"), "{e}");
+    let p = d.join("typo.toml");
+    std::fs::write(&p, "name = \"t\"\nexpert = \"e\"\nsetup = [\"none\"]\n").unwrap();
+    let e = StudyPreset::from_file(&p).unwrap_err();
+    assert!(
+        e.to_string().contains("typo.toml") && e.to_string().contains("setup"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_study_folder_keeps_its_preset_and_markers_say_what_is_done() {
+    let d = tmp("open");
+    let p = StudyPreset::from_file(&preset(&d, "\"none\"")).unwrap();
+    let dir = d.join("study");
+    let s = Study::open(&dir, p.clone()).unwrap();
+    assert!(
+        !s.is_done(Stage::Train(0)) && !s.is_done(Stage::Eval(0)) && !s.is_done(Stage::Collect(0))
+    );
+    std::fs::create_dir_all(s.dp_dir(0)).unwrap();
+    std::fs::write(s.dp_dir(0).join(TRAIN_DONE), "{}").unwrap();
+    assert!(s.is_done(Stage::Train(0)));
+    // An evaluation counts only when its file parses.
+    std::fs::create_dir_all(s.eval_file(0).parent().unwrap()).unwrap();
+    std::fs::write(s.eval_file(0), "{\"trunc").unwrap();
+    assert!(!s.is_done(Stage::Eval(0)));
+    // Reopening with the same preset is fine; with another grid it is refused.
+    Study::open(&dir, p.clone()).unwrap();
+    let mut q = p;
+    q.seeds = vec![9];
+    let e = Study::open(&dir, q)
+        .err()
+        .expect("different study")
+        .to_string();
+    assert!(e.contains("different study"), "{e}");
+    // The commands are the CLI's, with the study's paths.
+    let c = s.command(Stage::Eval(2));
+    assert_eq!(&c.args[..2], &["dp".to_string(), "eval".to_string()]);
+    assert!(c.args.contains(&"--json".to_string()));
+    assert_eq!(c.stdout_to.as_deref(), Some(s.eval_file(2).as_path()));
+}
+
+#[test]
+fn slurm_scripts_are_well_formed_and_cover_every_cell() {
+    let d = tmp("slurm");
+    let p = StudyPreset::from_file(&preset(&d, "\"none\", \"all\"")).unwrap();
+    let s = Study::open(&d.join("study"), p).unwrap();
+    let out = d.join("slurm");
+    let files =
+        drdp_eval::slurm::write_slurm(&s, &out, Path::new("/opt/drdp"), &d.join("study.toml"))
+            .unwrap()
+            .files;
+    assert_eq!(files.len(), 6);
+    let g = &s.grid;
+    for (kind, n) in [
+        ("collect", g.datasets.len()),
+        ("train", g.trains.len()),
+        ("eval", g.evals.len()),
+    ] {
+        let text = std::fs::read_to_string(out.join(format!("{kind}.sbatch"))).unwrap();
+        assert!(text.starts_with("#!/bin/bash\n#SBATCH "), "{text}");
+        assert!(
+            text.contains(&format!("#SBATCH --array=0-{}\n", n - 1)),
+            "{text}"
+        );
+        assert!(
+            text.contains(&format!("--stage {kind} --index \"$SLURM_ARRAY_TASK_ID\"")),
+            "{text}"
+        );
+        // Every #SBATCH line comes before the first command.
+        let first_cmd = text.lines().position(|l| !l.starts_with('#')).unwrap();
+        assert!(text
+            .lines()
+            .skip(first_cmd)
+            .all(|l| !l.starts_with("#SBATCH")));
+    }
+    let train = std::fs::read_to_string(out.join("train.sbatch")).unwrap();
+    assert!(train.contains("#SBATCH --gres=gpu:1"));
+    let cells = std::fs::read_to_string(out.join("cells.tsv")).unwrap();
+    for t in &g.trains {
+        assert!(cells.contains(&format!("\t{}\n", t.id)), "{} missing", t.id);
+    }
+    assert_eq!(cells.lines().count(), 1 + g.stages().len());
+    let submit = std::fs::read_to_string(out.join("submit.sh")).unwrap();
+    assert!(submit.contains("--dependency=afterok:${c%%;*} train.sbatch"));
+    assert!(submit.contains("--dependency=afterok:${e%%;*} merge.sbatch"));
+    // bash parses every script.
+    for f in files
+        .iter()
+        .filter(|f| f.extension().is_some_and(|e| e != "tsv"))
+    {
+        let st = std::process::Command::new("bash")
+            .arg("-n")
+            .arg(f)
+            .status()
+            .unwrap();
+        assert!(st.success(), "bash -n {}", f.display());
+    }
+}
