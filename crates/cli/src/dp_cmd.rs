@@ -40,6 +40,9 @@ pub struct TrainArgs {
     checkpoint_every: u64,
     #[arg(long, default_value_t = 2)]
     threads: i32,
+    /// Continue the run in --out from its last checkpoint, exactly (same config and seed).
+    #[arg(long)]
+    resume: bool,
 }
 
 #[derive(Args)]
@@ -148,9 +151,40 @@ fn train(a: TrainArgs) -> Result<()> {
     );
     let mut trainer = Trainer::new(cfg.clone(), &data)?;
     std::fs::create_dir_all(&a.out)?;
-    // A rerun starts over (same seed: the same numbers); the old marker must not survive it.
-    let _ = std::fs::remove_file(a.out.join(drdp_eval::study::TRAIN_DONE));
-    let mut metrics = std::fs::File::create(a.out.join("metrics.jsonl"))?;
+    let metrics_path = a.out.join("metrics.jsonl");
+    let mut losses = Vec::new();
+    if Trainer::has_state(&a.out) {
+        anyhow::ensure!(
+            a.resume,
+            "{} already holds a training run; pass --resume to continue it, or use another --out",
+            a.out.display()
+        );
+        trainer.load_state(&a.out)?;
+        // Keep the metrics of the steps the checkpoint covers; later lines are redone.
+        let text = std::fs::read_to_string(&metrics_path).unwrap_or_default();
+        let mut kept = String::new();
+        for line in text.lines() {
+            let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else {
+                break;
+            };
+            let step = v["step"].as_u64().unwrap_or(u64::MAX);
+            if step > trainer.step {
+                break;
+            }
+            losses.push((step as f64, v["loss"].as_f64().unwrap_or(f64::NAN)));
+            kept += line;
+            kept += "\n";
+        }
+        drdp_eval::study::write_atomic(&metrics_path, kept.as_bytes())?;
+        eprintln!("resuming {} at step {}", a.out.display(), trainer.step);
+    } else {
+        // A fresh run; an old completion marker must not survive it.
+        let _ = std::fs::remove_file(a.out.join(drdp_eval::study::TRAIN_DONE));
+        std::fs::write(&metrics_path, "")?;
+    }
+    let mut metrics = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&metrics_path)?;
     let bar = indicatif::ProgressBar::new(cfg.steps);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -158,9 +192,10 @@ fn train(a: TrainArgs) -> Result<()> {
         )
         .expect("template"),
     );
+    bar.set_position(trainer.step);
     let t0 = Instant::now();
-    let mut losses = Vec::new();
-    for step in 1..=cfg.steps {
+    let first = trainer.step + 1;
+    for step in first..=cfg.steps {
         let loss = trainer.train_step();
         anyhow::ensure!(
             loss.is_finite(),
@@ -169,15 +204,18 @@ fn train(a: TrainArgs) -> Result<()> {
         );
         losses.push((step as f64, loss));
         use std::io::Write;
+        let done = (step - first + 1) as f64;
         writeln!(
             metrics,
             "{}",
-            json!({"step": step, "loss": loss, "samples_per_s": step as f64 * cfg.batch as f64 / t0.elapsed().as_secs_f64()})
+            json!({"step": step, "loss": loss, "samples_per_s": done * cfg.batch as f64 / t0.elapsed().as_secs_f64()})
         )?;
         bar.set_position(step);
         bar.set_message(format!("loss {loss:.4}"));
         if step % a.checkpoint_every == 0 || step == cfg.steps {
+            metrics.sync_data()?;
             drdp_diffusion::policy::save_checkpoint(&trainer, &a.out)?;
+            trainer.save_state(&a.out)?;
         }
     }
     bar.finish();

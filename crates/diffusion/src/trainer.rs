@@ -7,10 +7,12 @@ use crate::model::{Denoiser, ModelConfig};
 use crate::normalize::MinMax;
 use crate::schedule::{BetaSchedule, Schedule};
 use drdp_data::reader::{Dataset, WindowSampler};
+use drdp_nn::Adam;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use tch::nn::{self, OptimizerConfig};
+use std::path::Path;
+use tch::nn;
 use tch::{Device, Kind, Tensor};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -69,7 +71,7 @@ pub struct Trainer {
     pub cfg: TrainConfig,
     pub vs: nn::VarStore,
     pub model: Denoiser,
-    pub opt: nn::Optimizer,
+    pub opt: Adam,
     pub ema: Ema,
     pub sched: Schedule,
     pub norms: Normalizers,
@@ -77,9 +79,19 @@ pub struct Trainer {
     act: Vec<f32>,
     cmd: Vec<f32>,
     sampler: WindowSampler,
-    rng: ChaCha8Rng,
     pub step: u64,
 }
+
+/// The seed of everything random in gradient step `step` (window picks, diffusion steps,
+/// noise, dropout): a function of (seed, step) alone, so a resumed run draws what an
+/// uninterrupted one would.
+fn step_seed(seed: u64, step: u64) -> u64 {
+    drdp_sim::env::episode_seed(seed, 0xD1FF, step)
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct ResumeError(pub String);
 
 impl Trainer {
     /// Normalizes the dataset's observation, action and command columns once, up front.
@@ -87,13 +99,8 @@ impl Trainer {
         tch::manual_seed(cfg.seed as i64);
         let vs = nn::VarStore::new(Device::Cpu);
         let model = Denoiser::new(&vs.root(), &cfg.model);
-        let opt = nn::AdamW {
-            beta1: cfg.beta1,
-            beta2: cfg.beta2,
-            wd: cfg.weight_decay,
-            ..Default::default()
-        }
-        .build(&vs, cfg.learning_rate)?;
+        let params: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+        let opt = Adam::adamw(params, cfg.beta1, cfg.beta2, cfg.weight_decay);
         let ema = Ema::new(&vs, cfg.ema_power, cfg.ema_max_decay);
         let (od, ad) = (cfg.model.obs_dim as usize, cfg.model.act_dim as usize);
         let mut obs = data.column("observation.state").to_vec();
@@ -111,7 +118,6 @@ impl Trainer {
             WindowSampler::new(data, cfg.model.n_obs as usize, cfg.model.horizon as usize);
         Ok(Trainer {
             sched: Schedule::new(cfg.beta_schedule, cfg.diffusion_steps),
-            rng: ChaCha8Rng::seed_from_u64(cfg.seed),
             cfg,
             vs,
             model,
@@ -127,7 +133,7 @@ impl Trainer {
     }
 
     /// A batch of windows: (obs history, command at t, actions), normalized.
-    fn batch(&mut self) -> (Tensor, Tensor, Tensor) {
+    fn batch(&self, rng: &mut ChaCha8Rng) -> (Tensor, Tensor, Tensor) {
         let m = &self.cfg.model;
         let (od, ad, b) = (
             m.obs_dim as usize,
@@ -140,7 +146,7 @@ impl Trainer {
             Vec::with_capacity(b * m.horizon as usize * ad),
         );
         for _ in 0..b {
-            let i = self.rng.random_range(0..self.sampler.len());
+            let i = rng.random_range(0..self.sampler.len());
             let (oi, ai) = self.sampler.window(i);
             for f in &oi {
                 o.extend_from_slice(&self.obs[f * od..(f + 1) * od]);
@@ -160,10 +166,13 @@ impl Trainer {
 
     /// One gradient step; returns the loss.
     pub fn train_step(&mut self) -> f64 {
-        let (obs, cmd, x0) = self.batch();
+        let seed = step_seed(self.cfg.seed, self.step);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        tch::manual_seed(seed as i64 & i64::MAX);
+        let (obs, cmd, x0) = self.batch(&mut rng);
         let b = self.cfg.batch as usize;
         let t: Vec<usize> = (0..b)
-            .map(|_| self.rng.random_range(0..self.sched.train_steps()))
+            .map(|_| rng.random_range(0..self.sched.train_steps()))
             .collect();
         let noise = Tensor::randn(x0.size(), (Kind::Float, Device::Cpu));
         let xt = self.sched.add_noise(&x0, &noise, &t);
@@ -176,15 +185,114 @@ impl Trainer {
             self.cfg.steps,
             self.cfg.learning_rate,
         );
-        self.opt.set_lr(lr);
         self.opt.zero_grad();
         loss.backward();
-        if self.cfg.grad_clip > 0.0 {
-            self.opt.clip_grad_norm(self.cfg.grad_clip);
-        }
-        self.opt.step();
+        self.opt.clip_grad_norm(self.cfg.grad_clip);
+        self.opt.step(lr);
         self.ema.update(&self.vs);
         self.step += 1;
         loss.double_value(&[])
+    }
+}
+
+/// Training-state files in a run folder (beside the inference checkpoint).
+pub const STATE_FILE: &str = "train_state.safetensors";
+pub const STATE_META: &str = "train_state.json";
+
+#[derive(Serialize, Deserialize)]
+struct StateMeta {
+    train: TrainConfig,
+    step: u64,
+    ema_step: u64,
+}
+
+impl Trainer {
+    /// Saves what `--resume` needs to continue bit for bit: weights, EMA, AdamW moments and
+    /// the step (temp files, then rename).
+    pub fn save_state(&self, dir: &Path) -> Result<(), ResumeError> {
+        let e = |p: &Path, m: String| ResumeError(format!("{}: {m}", p.display()));
+        std::fs::create_dir_all(dir).map_err(|x| e(dir, x.to_string()))?;
+        let mut tensors: Vec<(String, Tensor)> = self
+            .vs
+            .variables()
+            .into_iter()
+            .map(|(n, t)| (format!("model.{n}"), t.detach()))
+            .collect();
+        tensors.extend(
+            self.ema
+                .shadow
+                .iter()
+                .map(|(n, t)| (format!("ema.{n}"), t.shallow_clone())),
+        );
+        tensors.extend(self.opt.state());
+        tensors.sort_by(|a, b| a.0.cmp(&b.0));
+        let tmp = dir.join(format!("{STATE_FILE}.tmp"));
+        Tensor::write_safetensors(&tensors, &tmp).map_err(|x| e(&tmp, x.to_string()))?;
+        std::fs::rename(&tmp, dir.join(STATE_FILE)).map_err(|x| e(dir, x.to_string()))?;
+        let meta = StateMeta {
+            train: self.cfg.clone(),
+            step: self.step,
+            ema_step: self.ema.step,
+        };
+        let tmp = dir.join(format!("{STATE_META}.tmp"));
+        std::fs::write(&tmp, serde_json::to_string_pretty(&meta).expect("json"))
+            .map_err(|x| e(&tmp, format!("write failed (disk full?): {x}")))?;
+        std::fs::rename(&tmp, dir.join(STATE_META)).map_err(|x| e(dir, x.to_string()))
+    }
+
+    /// Whether `dir` holds a saved training state.
+    pub fn has_state(dir: &Path) -> bool {
+        dir.join(STATE_META).exists() && dir.join(STATE_FILE).exists()
+    }
+
+    /// Restores a state saved by `save_state` into a trainer built with the same config and
+    /// data. A different config is refused (the run would not be the one that was started).
+    pub fn load_state(&mut self, dir: &Path) -> Result<(), ResumeError> {
+        let mp = dir.join(STATE_META);
+        let e = |p: &Path, m: String| ResumeError(format!("{}: {m}", p.display()));
+        let text = std::fs::read_to_string(&mp).map_err(|x| e(&mp, x.to_string()))?;
+        let meta: StateMeta = serde_json::from_str(&text)
+            .map_err(|x| e(&mp, format!("malformed training state: {x}")))?;
+        if meta.train != self.cfg {
+            return Err(e(
+                &mp,
+                "was saved with a different training config; resume with the same --config and --seed, or use another --out".into(),
+            ));
+        }
+        let sp = dir.join(STATE_FILE);
+        let tensors = Tensor::read_safetensors(&sp)
+            .map_err(|x| e(&sp, format!("unreadable training state: {x}")))?;
+        let map: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
+        let get = |k: &str| -> Result<&Tensor, ResumeError> {
+            map.get(k)
+                .ok_or_else(|| e(&sp, format!("tensor `{k}` is missing")))
+        };
+        let mut vars = self.vs.variables();
+        tch::no_grad(|| -> Result<(), ResumeError> {
+            for (n, v) in vars.iter_mut() {
+                let src = get(&format!("model.{n}"))?;
+                if src.size() != v.size() {
+                    return Err(e(
+                        &sp,
+                        format!(
+                            "tensor `model.{n}` has shape {:?}, expected {:?}",
+                            src.size(),
+                            v.size()
+                        ),
+                    ));
+                }
+                v.copy_(src);
+            }
+            for (n, s) in self.ema.shadow.iter_mut() {
+                s.copy_(get(&format!("ema.{n}"))?);
+            }
+            Ok(())
+        })?;
+        self.opt
+            .load_state(|k| map.get(k).map(|t| t.shallow_clone()))
+            .map_err(|m| e(&sp, m))?;
+        self.step = meta.step;
+        self.ema.step = meta.ema_step;
+        Ok(())
     }
 }

@@ -469,6 +469,7 @@ impl Study {
                         p.dp.threads.to_string(),
                         "--out".into(),
                         s(&self.dp_dir(i)),
+                        "--resume".into(),
                     ],
                     stdout_to: None,
                 }

@@ -1,11 +1,11 @@
 //! The PPO learner (with the AMP discriminator when enabled): networks, optimizer, acting
 //! and the update over one rollout. Environment-agnostic, so a toy task can test it.
-use crate::adam::Adam;
 use crate::amp::{gradient_penalty, lsgan_loss};
 use crate::config::{AmpConfig, PpoConfig};
 use crate::networks::{ActorCritic, Discriminator};
 use crate::ppo::{adapt_learning_rate, gaussian_kl, ppo_loss};
 use crate::storage::RolloutStorage;
+use drdp_nn::Adam;
 use rand::seq::SliceRandom;
 use rand::Rng;
 use tch::{nn, Device, Kind, Tensor};

@@ -2,10 +2,9 @@
 //!
 //! - `networks`: actor, critic, discriminator (PyTorch-style parameter names).
 //! - `ppo`, `amp`, `gae`: the maths, as pure functions with hand-checked tests.
-//! - `adam`, `normalizer`: optimizer and observation statistics with savable state.
+//! - `normalizer`: observation statistics with savable state (the optimizer is `drdp_nn::Adam`).
 //! - `config`, `runner`, `checkpoint`, `policy`: the training loop, its files, and the
 //!   trained actor as a `BatchPolicy`.
-pub mod adam;
 pub mod amp;
 pub mod checkpoint;
 pub mod config;

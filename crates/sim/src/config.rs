@@ -440,6 +440,12 @@ pub struct RewardConfig {
     pub dof_acc: f64,
     /// Weight of ‖g_xy‖², gravity in the base frame (paper: −1.0).
     pub base_orientation: f64,
+    /// Weight of ‖a_t − a_{t−1}‖² (legged_gym: −0.01; not in the paper, default 0).
+    pub action_rate: f64,
+    /// Weight of legged_gym's feet-air-time term (legged_gym: 1.0; default 0).
+    pub feet_air_time: f64,
+    /// The air time a step must last to pay (legged_gym: 0.5 s).
+    pub feet_air_time_target_s: f64,
 }
 
 impl Default for RewardConfig {
@@ -452,6 +458,9 @@ impl Default for RewardConfig {
             dof_vel: -3e-5,
             dof_acc: -1e-7,
             base_orientation: -1.0,
+            action_rate: 0.0,
+            feet_air_time: 0.0,
+            feet_air_time_target_s: 0.5,
         }
     }
 }

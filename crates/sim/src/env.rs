@@ -127,6 +127,12 @@ pub struct H1Env {
     command: [f64; 3],
     last_action: [f32; NUM_JOINTS],
     last_dof_vel: [f64; NUM_JOINTS],
+    /// Seconds each foot (left, right) has been off the ground, and its contact last step.
+    feet_air_time: [f64; 2],
+    feet_contact: [bool; 2],
+    /// ‖a_t − a_{t−1}‖² and the air-time term of the step being evaluated.
+    step_action_rate: f64,
+    step_air_time: f64,
     step: u32,
     episode_steps: u32,
     command_steps: u32,
@@ -174,6 +180,10 @@ impl H1Env {
             command: [0.0; 3],
             last_action: [0.0; NUM_JOINTS],
             last_dof_vel: [0.0; NUM_JOINTS],
+            feet_air_time: [0.0; 2],
+            feet_contact: [true; 2],
+            step_action_rate: 0.0,
+            step_air_time: 0.0,
             step: 0,
             episode_steps,
             command_steps,
@@ -239,6 +249,8 @@ impl H1Env {
 
         self.step = 0;
         self.last_action = [0.0; NUM_JOINTS];
+        self.feet_air_time = [0.0; 2];
+        self.feet_contact = self.feet_touching_ground();
         self.resample_command();
         let qvel = self.data.qvel();
         for j in 0..NUM_JOINTS {
@@ -388,6 +400,32 @@ impl H1Env {
             self.resample_command();
         }
 
+        self.step_action_rate = a
+            .iter()
+            .zip(&self.last_action)
+            .map(|(x, y)| ((x - y) as f64).powi(2))
+            .sum();
+        if self.shared.cfg.rewards.feet_air_time != 0.0 {
+            let contact = self.feet_touching_ground();
+            let dt = self.shared.cfg.control.policy_dt_s();
+            let mut first = [false; 2];
+            for f in 0..2 {
+                self.feet_air_time[f] += dt;
+                first[f] = contact[f] && !self.feet_contact[f];
+            }
+            self.step_air_time = rewards::feet_air_time(
+                first,
+                self.feet_air_time,
+                self.shared.cfg.rewards.feet_air_time_target_s,
+                [self.command[0], self.command[1]],
+            );
+            for f in 0..2 {
+                if contact[f] {
+                    self.feet_air_time[f] = 0.0;
+                }
+            }
+            self.feet_contact = contact;
+        }
         let result = self.evaluate();
         self.last_action = a;
         let qvel = self.data.qvel();
@@ -469,6 +507,8 @@ impl H1Env {
             w.dof_vel * rewards::squared_norm(qd),
             w.dof_acc * rewards::squared_norm(&acc),
             w.base_orientation * (g[0] * g[0] + g[1] * g[1]),
+            w.action_rate * self.step_action_rate,
+            w.feet_air_time * self.step_air_time,
         ];
         let mut out = StepResult::default();
         for (o, t) in out.terms.iter_mut().zip(terms) {
@@ -493,6 +533,30 @@ impl H1Env {
             return true;
         }
         t.base_contact && self.base_touches_ground()
+    }
+
+    /// Whether each foot (left, right) touches the ground (plane or height field).
+    fn feet_touching_ground(&self) -> [bool; 2] {
+        let layout = &self.shared.layout;
+        let geom_body = self.data.model().geom_bodyid();
+        let mut out = [false; 2];
+        for c in self.data.contact() {
+            let (g1, g2) = (c.geom[0] as usize, c.geom[1] as usize);
+            let other = if g1 == layout.floor_geom {
+                g2
+            } else if g2 == layout.floor_geom {
+                g1
+            } else {
+                continue;
+            };
+            let b = geom_body[other] as usize;
+            if b == layout.left_foot_body {
+                out[0] = true;
+            } else if b == layout.right_foot_body {
+                out[1] = true;
+            }
+        }
+        out
     }
 
     fn base_touches_ground(&self) -> bool {

@@ -2,13 +2,17 @@
 //! is returned separately so trainers can log them; `env` weights and sums them.
 
 /// Order of `RewardTerms::values` and of the vector env's `reward_terms` buffer.
-pub const REWARD_TERM_NAMES: [&str; 6] = [
+/// The first six are SPEC §3's; `action_rate` and `feet_air_time` are borrowed from legged_gym
+/// (SPEC §3 allows public recipes when the expert does not learn) and weigh 0 by default.
+pub const REWARD_TERM_NAMES: [&str; 8] = [
     "tracking_lin_vel",
     "tracking_ang_vel",
     "dof_pos_limits",
     "dof_vel",
     "dof_acc",
     "base_orientation",
+    "action_rate",
+    "feet_air_time",
 ];
 pub const NUM_REWARD_TERMS: usize = REWARD_TERM_NAMES.len();
 
@@ -41,6 +45,24 @@ pub fn squared_norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum()
 }
 
+/// legged_gym's feet-air-time term: at each foot's first ground contact after a swing,
+/// (air time − target); nothing while the command asks to stand (‖v̂_xy‖ ≤ 0.1). Rewards
+/// steps of at least `target_s` and stops shuffling.
+pub fn feet_air_time(
+    first_contact: [bool; 2],
+    air_time_s: [f64; 2],
+    target_s: f64,
+    cmd_xy: [f64; 2],
+) -> f64 {
+    if cmd_xy[0].hypot(cmd_xy[1]) <= 0.1 {
+        return 0.0;
+    }
+    (0..2)
+        .filter(|&f| first_contact[f])
+        .map(|f| air_time_s[f] - target_s)
+        .sum()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -51,6 +73,20 @@ mod tests {
         assert!((lin_vel_tracking([1.0, 0.0], [0.0, 0.0]) - (-1.0f64).exp()).abs() < 1e-12);
         assert!((lin_vel_tracking([0.3, 0.4], [0.0, 0.0]) - (-0.5f64).exp()).abs() < 1e-12);
         assert!((ang_vel_tracking(1.0, -1.0) - (-2.0f64).exp()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn air_time_pays_only_at_touchdown_while_walking() {
+        assert_eq!(
+            feet_air_time([false, false], [0.6, 0.6], 0.4, [1.0, 0.0]),
+            0.0
+        );
+        assert!((feet_air_time([true, false], [0.6, 0.9], 0.4, [1.0, 0.0]) - 0.2).abs() < 1e-12);
+        assert!((feet_air_time([true, true], [0.1, 0.5], 0.4, [0.0, 0.5]) + 0.2).abs() < 1e-12);
+        assert_eq!(
+            feet_air_time([true, true], [0.9, 0.9], 0.4, [0.05, 0.0]),
+            0.0
+        );
     }
 
     #[test]

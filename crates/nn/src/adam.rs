@@ -1,6 +1,7 @@
 //! Adam with its state in plain tensors, so a checkpoint holds the moments and `--resume`
-//! continues bit for bit (tch's built-in optimizer cannot save its state). Optional coupled
-//! L2 weight decay per parameter (PyTorch Adam's `weight_decay`).
+//! continues bit for bit (tch's built-in optimizer cannot save its state). Weight decay per
+//! parameter, either coupled L2 (PyTorch `Adam`'s `weight_decay`: added to the gradient) or
+//! decoupled (PyTorch `AdamW`: p ← p − lr·wd·p before the Adam step).
 use tch::Tensor;
 
 pub struct Adam {
@@ -12,6 +13,8 @@ pub struct Adam {
     pub beta1: f64,
     pub beta2: f64,
     pub eps: f64,
+    /// AdamW's decoupled decay instead of L2 in the gradient.
+    pub decoupled: bool,
 }
 
 impl Adam {
@@ -30,7 +33,55 @@ impl Adam {
             beta1: 0.9,
             beta2: 0.999,
             eps: 1e-8,
+            decoupled: false,
         }
+    }
+
+    /// PyTorch's `AdamW(params, betas, weight_decay)` (eps 1e−8), the same decay for every
+    /// parameter.
+    pub fn adamw(params: Vec<(String, Tensor)>, beta1: f64, beta2: f64, wd: f64) -> Adam {
+        let mut a = Adam::new(params, |_| wd);
+        a.beta1 = beta1;
+        a.beta2 = beta2;
+        a.decoupled = true;
+        a
+    }
+
+    /// The moments and the step count as named tensors (`adam.m.<param>`, `adam.v.<param>`,
+    /// `adam.step`), for a checkpoint.
+    pub fn state(&self) -> Vec<(String, Tensor)> {
+        let mut out = Vec::with_capacity(2 * self.params.len() + 1);
+        for (i, (n, _)) in self.params.iter().enumerate() {
+            out.push((format!("adam.m.{n}"), self.m[i].shallow_clone()));
+            out.push((format!("adam.v.{n}"), self.v[i].shallow_clone()));
+        }
+        out.push(("adam.step".into(), Tensor::from_slice(&[self.step])));
+        out
+    }
+
+    /// Restores what `state` saved; `find(name)` looks a tensor up in the checkpoint.
+    pub fn load_state(
+        &mut self,
+        mut find: impl FnMut(&str) -> Option<Tensor>,
+    ) -> Result<(), String> {
+        for i in 0..self.params.len() {
+            let n = self.params[i].0.clone();
+            for (kind, dst) in [("m", &mut self.m[i]), ("v", &mut self.v[i])] {
+                let key = format!("adam.{kind}.{n}");
+                let src = find(&key).ok_or_else(|| format!("tensor `{key}` is missing"))?;
+                if src.size() != dst.size() {
+                    return Err(format!(
+                        "tensor `{key}` has shape {:?}, expected {:?}",
+                        src.size(),
+                        dst.size()
+                    ));
+                }
+                tch::no_grad(|| dst.copy_(&src));
+            }
+        }
+        let st = find("adam.step").ok_or("tensor `adam.step` is missing")?;
+        self.step = st.int64_value(&[0]);
+        Ok(())
     }
 
     pub fn zero_grad(&mut self) {
@@ -75,11 +126,15 @@ impl Adam {
                 if !g.defined() {
                     continue;
                 }
-                let g = if self.weight_decay[i] > 0.0 {
-                    &g + &*p * self.weight_decay[i]
+                let wd = self.weight_decay[i];
+                let g = if wd > 0.0 && !self.decoupled {
+                    &g + &*p * wd
                 } else {
                     g
                 };
+                if wd > 0.0 && self.decoupled {
+                    let _ = p.f_mul_scalar_(1.0 - lr * wd);
+                }
                 let m = &mut self.m[i];
                 let v = &mut self.v[i];
                 let _ = m.f_mul_scalar_(b1).unwrap().f_add_(&(&g * (1.0 - b1)));
@@ -98,6 +153,29 @@ impl Adam {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn adamw_decays_before_the_step_as_pytorch() {
+        // PyTorch: p = 1.0, g = 0.5, lr 0.1, wd 0.01 → p·(1 − 0.001) − 0.1·sign(g) = 0.899.
+        let p = Tensor::from_slice(&[1.0f32]).set_requires_grad(true);
+        let mut opt = Adam::adamw(vec![("w".into(), p.shallow_clone())], 0.9, 0.95, 0.01);
+        (&p * 0.5).sum(tch::Kind::Float).backward();
+        opt.step(0.1);
+        let got = p.detach().double_value(&[0]);
+        assert!((got - 0.899).abs() < 1e-6, "{got}");
+        // The state round-trips.
+        let st = opt.state();
+        let mut other = Adam::adamw(vec![("w".into(), p.detach().copy())], 0.9, 0.95, 0.01);
+        other
+            .load_state(|k| {
+                st.iter()
+                    .find(|(n, _)| n == k)
+                    .map(|(_, t)| t.shallow_clone())
+            })
+            .unwrap();
+        assert_eq!(other.step, 1);
+        assert_eq!(other.m[0].double_value(&[0]), opt.m[0].double_value(&[0]));
+    }
 
     #[test]
     fn first_adam_step_moves_each_weight_by_lr() {

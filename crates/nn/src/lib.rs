@@ -1,0 +1,8 @@
+//! drdp-nn: what the PPO/AMP expert and the diffusion policy share on the libtorch side.
+//!
+//! - `adam`: Adam (coupled L2, PyTorch `Adam`) and AdamW (decoupled, PyTorch `AdamW`) with
+//!   their moments in plain tensors, so checkpoints hold them and `--resume` is exact
+//!   (tch's built-in optimizers cannot save their state).
+pub mod adam;
+
+pub use adam::Adam;
