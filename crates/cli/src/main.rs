@@ -5,6 +5,7 @@ mod dp_cmd;
 mod expert_cmd;
 mod motions_cmd;
 mod plot;
+mod render_cmd;
 mod sim_cmd;
 mod study_cmd;
 
@@ -49,6 +50,8 @@ enum Command {
     Study(study_cmd::StudyArgs),
     /// The study's tables (Markdown, LaTeX, CSV) and plots, with the paper's numbers beside.
     Report(study_cmd::ReportArgs),
+    /// Headless video of policies on a target (side by side), H.264 via ffmpeg.
+    Render(render_cmd::RenderArgs),
     /// Reference motions: synthesize, retarget BVH mocap, inspect clips.
     Motions {
         #[command(subcommand)]
@@ -75,6 +78,7 @@ fn main() {
         Command::Dp { command } => dp_cmd::run(command),
         Command::Dataset { command } => data_cmd::run_dataset(command),
         Command::Study(a) => study_cmd::run_study(a),
+        Command::Render(a) => render_cmd::run(a),
         Command::Report(a) => study_cmd::run_report(a),
     };
     if let Err(e) = result {

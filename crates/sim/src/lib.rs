@@ -7,6 +7,7 @@
 //! - `terrain`: procedural height fields and height queries.
 //! - `init_state`: where episodes start (reference-state init hooks in here).
 //! - `vec_env`: many environments in parallel with flat batch buffers.
+//! - `view`: offscreen rendering of an env (tracking camera, kick arrows).
 pub mod config;
 pub mod env;
 pub mod error;
@@ -18,6 +19,7 @@ pub mod randomization;
 pub mod rewards;
 pub mod terrain;
 pub mod vec_env;
+pub mod view;
 
 pub use config::{Family, SimConfig};
 pub use env::{EnvShared, H1Env, StepResult, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};

@@ -127,6 +127,27 @@ fn model_err(e: impl std::fmt::Display) -> SimError {
 
 /// Builds the H1 model: motors, scale `k`, chosen ground, solver options, no visuals.
 pub fn build_model(assets: &Path, scale: f64, ground: &Ground, cfg: &SimConfig) -> Result<H1Model> {
+    build(assets, scale, ground, cfg, false)
+}
+
+/// As `build_model`, keeping the visual meshes and materials: the model `view` renders (the
+/// physics never runs on it; it only mirrors qpos).
+pub fn build_view_model(
+    assets: &Path,
+    scale: f64,
+    ground: &Ground,
+    cfg: &SimConfig,
+) -> Result<H1Model> {
+    build(assets, scale, ground, cfg, true)
+}
+
+fn build(
+    assets: &Path,
+    scale: f64,
+    ground: &Ground,
+    cfg: &SimConfig,
+    visual: bool,
+) -> Result<H1Model> {
     let scene = check_assets(assets)?;
     let mut spec = MjSpec::from_xml(&scene).map_err(model_err)?;
 
@@ -180,7 +201,9 @@ pub fn build_model(assets: &Path, scale: f64, ground: &Ground, cfg: &SimConfig) 
         *floor.pos_mut() = [0.0, 0.0, -max_height_m];
     }
 
-    spec.discard_visual().map_err(model_err)?;
+    if !visual {
+        spec.discard_visual().map_err(model_err)?;
+    }
     let model = spec.compile().map_err(model_err)?;
     Ok(H1Model { model, scale })
 }

@@ -1,0 +1,329 @@
+//! `drdp render`: a headless video of policies on a target — one panel per policy, side by
+//! side, all facing the same episode (same seed: terrain, dynamics, kicks) — with overlays
+//! (policy, time, command, measured velocity, a fall marker) and an arrow at each kick,
+//! encoded to H.264 by ffmpeg (the system's, or the static one `make deps` fetches).
+use anyhow::{anyhow, bail, Context, Result};
+use clap::Args;
+use drdp_sim::view::{View, ViewOptions};
+use drdp_sim::{
+    default_assets_dir, BatchPolicy, EnvShared, H1Env, ZeroPolicy, ACTION_DIM, OBS_DIM,
+    PRIVILEGED_DIM,
+};
+use plotters::prelude::*;
+use serde_json::json;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Instant;
+
+#[derive(Args)]
+pub struct RenderArgs {
+    /// expert:DIR, dp:DIR or zero; repeat for side-by-side panels.
+    #[arg(long, required = true)]
+    policy: Vec<String>,
+    #[arg(long, default_value = "flat")]
+    target: String,
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, default_value_t = 25)]
+    fps: u32,
+    #[arg(long, default_value_t = 640)]
+    width: usize,
+    #[arg(long, default_value_t = 480)]
+    height: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Override the command (vx,vy,yaw_rate), e.g. -0.5,0,0.
+    #[arg(long, allow_hyphen_values = true)]
+    command: Option<String>,
+    /// DDIM steps of diffusion policies.
+    #[arg(long, default_value_t = 10)]
+    ddim_steps: usize,
+    /// Shadows and reflections (≈5× slower on a software rasterizer).
+    #[arg(long)]
+    shadows: bool,
+    /// H.264 quality (ffmpeg -crf: lower is better and bigger).
+    #[arg(long, default_value_t = 30)]
+    crf: u32,
+    #[arg(long)]
+    json: bool,
+}
+
+fn load_policy(spec: &str, ddim: usize, seed: u64) -> Result<(String, Box<dyn BatchPolicy>)> {
+    let (kind, dir) = spec.split_once(':').unwrap_or((spec, ""));
+    Ok(match kind {
+        "zero" => ("zero".into(), Box::new(ZeroPolicy)),
+        "expert" => (
+            "expert".into(),
+            Box::new(
+                drdp_rl::policy::ExpertPolicy::load(Path::new(dir))
+                    .with_context(|| format!("--policy {spec}"))?,
+            ),
+        ),
+        "dp" => (
+            format!(
+                "DP {}",
+                Path::new(dir)
+                    .file_name()
+                    .map(|f| f.to_string_lossy().to_string())
+                    .unwrap_or_default()
+            ),
+            Box::new(
+                drdp_diffusion::policy::DpPolicy::load(Path::new(dir), ddim, 1, seed)
+                    .with_context(|| format!("--policy {spec}"))?,
+            ),
+        ),
+        other => bail!("--policy {spec}: unknown kind `{other}`; use expert:DIR, dp:DIR or zero"),
+    })
+}
+
+/// ffmpeg: $DRDP_FFMPEG, then the one `make deps` fetched, then the system's.
+pub fn find_ffmpeg() -> Result<PathBuf> {
+    if let Ok(p) = std::env::var("DRDP_FFMPEG") {
+        return Ok(PathBuf::from(p));
+    }
+    let deps = default_assets_dir()
+        .parent()
+        .map(|d| d.join("ffmpeg/ffmpeg"));
+    if let Some(p) = deps.filter(|p| p.is_file()) {
+        return Ok(p);
+    }
+    if Command::new("ffmpeg")
+        .arg("-version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success())
+    {
+        return Ok(PathBuf::from("ffmpeg"));
+    }
+    bail!("no ffmpeg found: run `make deps` (fetches a static ffmpeg into .deps/ffmpeg), install Debian's ffmpeg, or set DRDP_FFMPEG")
+}
+
+struct Panel {
+    name: String,
+    env: H1Env,
+    policy: Box<dyn BatchPolicy>,
+    view: View,
+    fell_at: Option<f64>,
+    kick_shown: Option<(u32, [f64; 2])>,
+}
+
+fn overlay(buf: &mut [u8], w: usize, h: usize, lines: &[(String, RGBColor)]) -> Result<()> {
+    crate::plot::register_font();
+    let root = BitMapBackend::with_buffer(buf, (w as u32, h as u32)).into_drawing_area();
+    let box_w = 16 + 9 * lines.iter().map(|l| l.0.chars().count()).max().unwrap_or(0) as i32;
+    root.draw(&Rectangle::new(
+        [(4, 4), (box_w, 12 + 20 * lines.len() as i32)],
+        BLACK.mix(0.55).filled(),
+    ))
+    .map_err(|e| anyhow!("{e:?}"))?;
+    for (i, (text, color)) in lines.iter().enumerate() {
+        root.draw(&Text::new(
+            text.clone(),
+            (10, 8 + 20 * i as i32),
+            ("sans-serif", 17).into_font().color(color),
+        ))
+        .map_err(|e| anyhow!("{e:?}"))?;
+    }
+    root.present().map_err(|e| anyhow!("{e:?}"))?;
+    Ok(())
+}
+
+pub fn run(a: RenderArgs) -> Result<()> {
+    anyhow::ensure!(a.seconds > 0.0, "--seconds must be > 0");
+    anyhow::ensure!(
+        a.fps > 0 && a.fps <= 50,
+        "--fps must be in 1..=50 (the policy runs at 50 Hz)"
+    );
+    anyhow::ensure!(
+        a.width >= 64 && a.height >= 64 && a.width % 2 == 0 && a.height % 2 == 0,
+        "--width/--height: even numbers ≥ 64 (H.264 needs even sizes)"
+    );
+    let target = drdp_eval::Target::parse(&a.target)?;
+    let mut cfg = target.config()?;
+    if let Some(c) = &a.command {
+        let v: Vec<f64> = c
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| anyhow!("--command {c}: expected vx,vy,yaw_rate"))?;
+        anyhow::ensure!(
+            v.len() == 3,
+            "--command {c}: expected three numbers vx,vy,yaw_rate"
+        );
+        cfg.commands.lin_vel_x_mps = drdp_sim::config::Range::new(v[0], v[0]);
+        cfg.commands.lin_vel_y_mps = drdp_sim::config::Range::new(v[1], v[1]);
+        cfg.commands.ang_vel_yaw_radps = drdp_sim::config::Range::new(v[2], v[2]);
+    }
+    let dt = cfg.control.policy_dt_s();
+    let assets = default_assets_dir();
+    let shared = EnvShared::new(cfg, &assets)?;
+    let opts = ViewOptions {
+        width: a.width,
+        height: a.height,
+        shadows: a.shadows,
+        ..ViewOptions::default()
+    };
+    tch::set_num_threads(1);
+    let mut panels = Vec::new();
+    for spec in &a.policy {
+        let (name, mut policy) = load_policy(spec, a.ddim_steps, a.seed)?;
+        policy.reset_env(0);
+        let env = H1Env::new(shared.clone(), a.seed, 0);
+        let view = View::new(&shared, &env, &assets, opts)?;
+        panels.push(Panel {
+            name,
+            env,
+            policy,
+            view,
+            fell_at: None,
+            kick_shown: None,
+        });
+    }
+    let ffmpeg = find_ffmpeg()?;
+    let (w, h) = (a.width, a.height);
+    let total_w = w * panels.len();
+    if let Some(p) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(p).with_context(|| format!("creating {}", p.display()))?;
+    }
+    let tmp = a.out.with_extension("tmp.mp4");
+    let mut enc = Command::new(&ffmpeg)
+        .args([
+            "-y",
+            "-loglevel",
+            "error",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+        ])
+        .arg(format!("{total_w}x{h}"))
+        .args([
+            "-r",
+            &a.fps.to_string(),
+            "-i",
+            "-",
+            "-an",
+            "-c:v",
+            "libx264",
+            "-preset",
+            "veryfast",
+            "-crf",
+            &a.crf.to_string(),
+            "-pix_fmt",
+            "yuv420p",
+            "-movflags",
+            "+faststart",
+            "-f",
+            "mp4",
+        ])
+        .arg(&tmp)
+        .stdin(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("starting {}", ffmpeg.display()))?;
+    let mut stdin = enc.stdin.take().expect("piped");
+    let steps = (a.seconds / dt).round() as u32;
+    let every = ((1.0 / a.fps as f64) / dt).round().max(1.0) as u32;
+    let mut frame = vec![0u8; total_w * h * 3];
+    let mut panel_buf = vec![0u8; w * h * 3];
+    let (mut obs, mut priv_obs, mut act) = (
+        vec![0.0f32; OBS_DIM],
+        vec![0.0f32; PRIVILEGED_DIM],
+        vec![0.0f32; ACTION_DIM],
+    );
+    let t0 = Instant::now();
+    let mut render_s = 0.0;
+    let mut frames = 0u32;
+    for step in 0..steps {
+        for p in panels.iter_mut() {
+            if p.fell_at.is_some() {
+                continue;
+            }
+            p.env.write_observations(&mut obs, &mut priv_obs);
+            p.policy.act(&obs, &priv_obs, &mut act);
+            let r = p.env.step(&act);
+            if r.terminated {
+                p.fell_at = Some((step + 1) as f64 * dt);
+            }
+            if let Some(k) = p.env.params().kicks.last() {
+                if k.step == p.env.step_in_episode() {
+                    p.kick_shown = Some((k.step, k.delta_vel_mps));
+                }
+            }
+        }
+        if step % every != 0 {
+            continue;
+        }
+        let tr = Instant::now();
+        for (i, p) in panels.iter_mut().enumerate() {
+            // Show each kick's arrow for 0.4 s.
+            let kick = p
+                .kick_shown
+                .filter(|(s, _)| p.env.step_in_episode() < s + (0.4 / dt) as u32)
+                .map(|k| k.1);
+            let img = p.view.render(&p.env, kick)?;
+            panel_buf.copy_from_slice(img);
+            let (lin, _) = p.env.base_velocity_local();
+            let c = p.env.command();
+            let mut lines = vec![
+                (p.name.clone(), WHITE),
+                (format!("t {:.1} s", (step + 1) as f64 * dt), WHITE),
+                (
+                    format!("command vx {:+.2} vy {:+.2} yaw {:+.2}", c[0], c[1], c[2]),
+                    RGBColor(140, 190, 255),
+                ),
+                (
+                    format!("measured vx {:+.2} vy {:+.2} m/s", lin[0], lin[1]),
+                    RGBColor(140, 240, 150),
+                ),
+            ];
+            if let Some(t) = p.fell_at {
+                lines.push((format!("FELL at {t:.2} s"), RGBColor(255, 80, 80)));
+            }
+            if kick.is_some() {
+                lines.push(("kick".into(), RGBColor(255, 150, 60)));
+            }
+            overlay(&mut panel_buf, w, h, &lines)?;
+            for row in 0..h {
+                let dst = (row * total_w + i * w) * 3;
+                frame[dst..dst + w * 3].copy_from_slice(&panel_buf[row * w * 3..(row + 1) * w * 3]);
+            }
+        }
+        render_s += tr.elapsed().as_secs_f64();
+        stdin
+            .write_all(&frame)
+            .context("writing frames to ffmpeg (did it exit?)")?;
+        frames += 1;
+    }
+    drop(stdin);
+    let status = enc.wait()?;
+    if !status.success() {
+        let _ = std::fs::remove_file(&tmp);
+        bail!("ffmpeg failed ({status}) encoding {}", a.out.display());
+    }
+    std::fs::rename(&tmp, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
+    let wall = t0.elapsed().as_secs_f64();
+    let video_s = frames as f64 / a.fps as f64;
+    let report = json!({
+        "out": a.out, "frames": frames, "fps": a.fps, "width": total_w, "height": h,
+        "video_seconds": video_s, "wall_seconds": wall, "render_seconds": render_s,
+        "render_frames_per_s": frames as f64 * panels.len() as f64 / render_s.max(1e-9),
+        "realtime_factor": video_s / wall,
+        "policies": panels.iter().map(|p| json!({"name": p.name, "fell_at_s": p.fell_at})).collect::<Vec<_>>(),
+    });
+    if a.json {
+        println!("{report}");
+    } else {
+        eprintln!(
+            "{}: {frames} frames ({video_s:.1} s of video) in {wall:.1} s — {:.2}× real time; rendering {:.1} frames/s",
+            a.out.display(),
+            video_s / wall,
+            report["render_frames_per_s"].as_f64().unwrap_or(0.0)
+        );
+    }
+    Ok(())
+}
