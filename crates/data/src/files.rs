@@ -140,7 +140,7 @@ pub fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<()> {
             .map_err(|e| file_err(dir, format!("cannot create folder: {e}")))?;
     }
     let tmp = path.with_extension("parquet.tmp");
-    {
+    let written = (|| -> Result<()> {
         let file = File::create(&tmp).map_err(|e| file_err(&tmp, format!("cannot create: {e}")))?;
         let mut w = ArrowWriter::try_new(file, batch.schema(), Some(props()))
             .map_err(|e| file_err(&tmp, e))?;
@@ -150,7 +150,12 @@ pub fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<()> {
             .into_inner()
             .map_err(|e| file_err(&tmp, format!("write failed (disk full?): {e}")))?;
         file.sync_all()
-            .map_err(|e| file_err(&tmp, format!("fsync failed: {e}")))?;
+            .map_err(|e| file_err(&tmp, format!("fsync failed (disk full?): {e}")))
+    })();
+    if let Err(e) = written {
+        // No partial file is left behind.
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
     }
     std::fs::rename(&tmp, path).map_err(|e| file_err(path, format!("rename failed: {e}")))
 }
