@@ -149,7 +149,7 @@ fn train(a: TrainArgs) -> Result<()> {
         data.episode_ends.len(),
         a.dataset.len()
     );
-    let mut trainer = Trainer::new(cfg.clone(), &data)?;
+    let mut trainer = Trainer::new(cfg.clone(), data)?;
     std::fs::create_dir_all(&a.out)?;
     let metrics_path = a.out.join("metrics.jsonl");
     let mut losses = Vec::new();

@@ -6,7 +6,11 @@ use std::process::Command;
 
 #[test]
 fn disk_full_gives_a_clear_error_and_keeps_earlier_files() {
-    if !Command::new("unshare").args(["-rm", "true"]).status().is_ok_and(|s| s.success()) {
+    if !Command::new("unshare")
+        .args(["-rm", "true"])
+        .status()
+        .is_ok_and(|s| s.success())
+    {
         eprintln!("skipped: `unshare -rm` (user namespaces) is not available here");
         return;
     }
@@ -32,7 +36,10 @@ fn disk_full_gives_a_clear_error_and_keeps_earlier_files() {
         d.display(),
         err_path.display()
     );
-    let out = Command::new("unshare").args(["-rm", "bash", "-c", &script]).output().unwrap();
+    let out = Command::new("unshare")
+        .args(["-rm", "bash", "-c", &script])
+        .output()
+        .unwrap();
     let text = String::from_utf8_lossy(&out.stdout).to_string();
     let err = std::fs::read_to_string(&err_path).unwrap_or_default();
     let _ = std::fs::remove_dir_all(&d);
@@ -41,10 +48,18 @@ fn disk_full_gives_a_clear_error_and_keeps_earlier_files() {
         text.lines()
             .find_map(|l| l.strip_prefix(&format!("{k}=")))
             .and_then(|v| v.trim().parse().ok())
-            .unwrap_or_else(|| panic!("no {k} in {text}\nstderr: {}", String::from_utf8_lossy(&out.stderr)))
+            .unwrap_or_else(|| {
+                panic!(
+                    "no {k} in {text}\nstderr: {}",
+                    String::from_utf8_lossy(&out.stderr)
+                )
+            })
     };
     assert_ne!(get("rc1"), 0, "{text}");
-    assert!(err.contains("drdp: error:") && err.contains("disk full?"), "{err}");
+    assert!(
+        err.contains("drdp: error:") && err.contains("disk full?"),
+        "{err}"
+    );
     assert_eq!(err.lines().count(), 1, "one-line error: {err}");
     assert_eq!(get("tmp"), 0, "a partial file was left");
     assert!(get("parquet") >= 1, "the first shard must survive: {text}");

@@ -9,6 +9,7 @@ use crate::{file_err, Result};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+#[derive(Debug, Clone)]
 pub struct Dataset {
     /// Column name → (width, values `[frame][width]`).
     pub columns: BTreeMap<String, (usize, Vec<f32>)>,

@@ -94,8 +94,10 @@ fn step_seed(seed: u64, step: u64) -> u64 {
 pub struct ResumeError(pub String);
 
 impl Trainer {
-    /// Normalizes the dataset's observation, action and command columns once, up front.
-    pub fn new(cfg: TrainConfig, data: &Dataset) -> Result<Trainer, tch::TchError> {
+    /// Normalizes the dataset's observation, action and command columns once, up front, in
+    /// place: the columns move into the trainer, so an 8M-transition dataset is held once
+    /// (2.7 GB of f32 for observations, actions and commands), not twice.
+    pub fn new(cfg: TrainConfig, data: Dataset) -> Result<Trainer, tch::TchError> {
         tch::manual_seed(cfg.seed as i64);
         let vs = nn::VarStore::new(Device::Cpu);
         let model = Denoiser::new(&vs.root(), &cfg.model);
@@ -103,9 +105,14 @@ impl Trainer {
         let opt = Adam::adamw(params, cfg.beta1, cfg.beta2, cfg.weight_decay);
         let ema = Ema::new(&vs, cfg.ema_power, cfg.ema_max_decay);
         let (od, ad) = (cfg.model.obs_dim as usize, cfg.model.act_dim as usize);
-        let mut obs = data.column("observation.state").to_vec();
-        let mut act = data.column("action").to_vec();
-        let mut cmd = data.column("observation.command").to_vec();
+        let sampler =
+            WindowSampler::new(&data, cfg.model.n_obs as usize, cfg.model.horizon as usize);
+        let mut data = data;
+        let mut take =
+            |name: &str| -> Vec<f32> { data.columns.remove(name).map(|c| c.1).unwrap_or_default() };
+        let mut obs = take("observation.state");
+        let mut act = take("action");
+        let mut cmd = take("observation.command");
         let norms = Normalizers {
             obs: MinMax::fit(&obs, od),
             action: MinMax::fit(&act, ad),
@@ -114,8 +121,6 @@ impl Trainer {
         norms.obs.normalize(&mut obs);
         norms.action.normalize(&mut act);
         norms.command.normalize(&mut cmd);
-        let sampler =
-            WindowSampler::new(data, cfg.model.n_obs as usize, cfg.model.horizon as usize);
         Ok(Trainer {
             sched: Schedule::new(cfg.beta_schedule, cfg.diffusion_steps),
             cfg,

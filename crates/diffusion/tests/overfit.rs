@@ -46,7 +46,7 @@ fn tiny_dataset_is_overfitted() {
         warmup_steps: 20,
         ..TrainConfig::default()
     };
-    let mut t = Trainer::new(cfg, &data).unwrap();
+    let mut t = Trainer::new(cfg, data).unwrap();
     let first = t.train_step();
     let mut last = vec![];
     for _ in 0..1499 {

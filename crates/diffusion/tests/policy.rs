@@ -43,7 +43,7 @@ fn checkpoint_round_trip_and_control() {
         warmup_steps: 1,
         ..TrainConfig::default()
     };
-    let mut t = Trainer::new(cfg, &data).unwrap();
+    let mut t = Trainer::new(cfg, data).unwrap();
     for _ in 0..5 {
         t.train_step();
     }

@@ -63,16 +63,16 @@ fn flat(t: &Trainer) -> Vec<f32> {
 fn resumed_training_equals_an_uninterrupted_run() {
     tch::set_num_threads(1);
     let d = data();
-    let mut a = Trainer::new(cfg(), &d).unwrap();
+    let mut a = Trainer::new(cfg(), d.clone()).unwrap();
     let la: Vec<f64> = (0..12).map(|_| a.train_step()).collect();
 
     let dir = std::env::temp_dir().join(format!("drdp-dp-resume-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
-    let mut b = Trainer::new(cfg(), &d).unwrap();
+    let mut b = Trainer::new(cfg(), d.clone()).unwrap();
     let mut lb: Vec<f64> = (0..5).map(|_| b.train_step()).collect();
     b.save_state(&dir).unwrap();
     drop(b);
-    let mut c = Trainer::new(cfg(), &d).unwrap();
+    let mut c = Trainer::new(cfg(), d.clone()).unwrap();
     assert!(Trainer::has_state(&dir));
     c.load_state(&dir).unwrap();
     assert_eq!(c.step, 5);
@@ -82,7 +82,7 @@ fn resumed_training_equals_an_uninterrupted_run() {
 
     let mut other = cfg();
     other.learning_rate = 1e-3;
-    let mut x = Trainer::new(other, &d).unwrap();
+    let mut x = Trainer::new(other, d.clone()).unwrap();
     let e = x.load_state(&dir).unwrap_err().to_string();
     assert!(e.contains("different training config"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
