@@ -43,6 +43,16 @@ pub struct TrainArgs {
     /// Continue the run in --out from its last checkpoint, exactly (same config and seed).
     #[arg(long)]
     resume: bool,
+    /// Evaluate the EMA policy in the sim every N steps (at a checkpoint; 0: never). Results
+    /// go to metrics.jsonl as `eval_*` lines and to the progress bar.
+    #[arg(long, default_value_t = 0)]
+    eval_every: u64,
+    #[arg(long, default_value = "flat")]
+    eval_target: String,
+    #[arg(long, default_value_t = 10)]
+    eval_envs: usize,
+    #[arg(long, default_value_t = 5)]
+    eval_ddim_steps: usize,
 }
 
 #[derive(Args)]
@@ -171,7 +181,9 @@ fn train(a: TrainArgs) -> Result<()> {
             if step > trainer.step {
                 break;
             }
-            losses.push((step as f64, v["loss"].as_f64().unwrap_or(f64::NAN)));
+            if let Some(l) = v["loss"].as_f64() {
+                losses.push((step as f64, l));
+            }
             kept += line;
             kept += "\n";
         }
@@ -212,10 +224,37 @@ fn train(a: TrainArgs) -> Result<()> {
         )?;
         bar.set_position(step);
         bar.set_message(format!("loss {loss:.4}"));
-        if step % a.checkpoint_every == 0 || step == cfg.steps {
+        let evaluate = a.eval_every > 0 && step % a.eval_every == 0;
+        if step % a.checkpoint_every == 0 || step == cfg.steps || evaluate {
             metrics.sync_data()?;
             drdp_diffusion::policy::save_checkpoint(&trainer, &a.out)?;
             trainer.save_state(&a.out)?;
+        }
+        if evaluate {
+            let target = drdp_eval::Target::parse(&a.eval_target)?;
+            let mut policy =
+                drdp_diffusion::policy::DpPolicy::load(&a.out, a.eval_ddim_steps, 1, 0)?;
+            let r = drdp_eval::evaluate(
+                &mut policy,
+                target,
+                a.eval_envs,
+                0,
+                a.threads.max(1) as usize,
+                &drdp_sim::default_assets_dir(),
+            )?;
+            tch::set_num_threads(a.threads);
+            writeln!(
+                metrics,
+                "{}",
+                json!({"step": step, "eval_target": target.name(), "eval_success_rate": r.success_rate, "eval_tracking": r.tracking, "eval_smoothness": r.smoothness})
+            )?;
+            bar.println(format!(
+                "step {step}: {} success {:.2}, tracking {:.3} m/s, smoothness {:.1}",
+                target.name(),
+                r.success_rate,
+                r.tracking,
+                r.smoothness
+            ));
         }
     }
     bar.finish();
