@@ -333,6 +333,49 @@ fn bench(a: BenchArgs) -> Result<()> {
         let _ = sample();
     }
     let latency_ms = t0.elapsed().as_secs_f64() * 1000.0 / reps as f64;
+    // The same sampler in bf16 (oneDNN uses the AMX tiles where the CPU has them), and its
+    // error against fp32 from the same noise, in normalized action units ([−1, 1]).
+    let mut vs16 = nn::VarStore::new(Device::Cpu);
+    let model16 = Denoiser::new(&vs16.root(), &cfg);
+    vs16.copy(&vs)?;
+    vs16.bfloat16();
+    let bf = Kind::BFloat16;
+    let (obs16, cmd16) = (obs.to_kind(bf), cmd.to_kind(bf));
+    let x0 = Tensor::randn([1, cfg.horizon, cfg.act_dim], opts);
+    let ref32 = drdp_diffusion::policy::ddim_sample(
+        &model,
+        &sched,
+        x0.copy(),
+        &obs,
+        &cmd,
+        a.ddim_steps,
+        true,
+    );
+    let got16 = drdp_diffusion::policy::ddim_sample(
+        &model16,
+        &sched,
+        x0.to_kind(bf),
+        &obs16,
+        &cmd16,
+        a.ddim_steps,
+        true,
+    );
+    let bf16_err = (got16.to_kind(Kind::Float) - &ref32)
+        .abs()
+        .max()
+        .double_value(&[]);
+    let sample16 = || {
+        let x = Tensor::randn([1, cfg.horizon, cfg.act_dim], opts).to_kind(bf);
+        drdp_diffusion::policy::ddim_sample(&model16, &sched, x, &obs16, &cmd16, a.ddim_steps, true)
+    };
+    for _ in 0..3 {
+        let _ = sample16();
+    }
+    let t0 = Instant::now();
+    for _ in 0..reps {
+        let _ = sample16();
+    }
+    let latency_bf16_ms = t0.elapsed().as_secs_f64() * 1000.0 / reps as f64;
     // Training: AdamW steps at batch `batch`, two threads.
     tch::set_num_threads(2);
     let mut opt = nn::AdamW::default().build(&vs, 1e-4)?;
@@ -357,13 +400,13 @@ fn bench(a: BenchArgs) -> Result<()> {
     let train_samples_per_s = (n as f64 * b as f64) / t0.elapsed().as_secs_f64();
     let params: i64 = vs.variables().values().map(|t| t.numel() as i64).sum();
     let out = json!({
-        "action_latency_ms": latency_ms, "ddim_steps": a.ddim_steps, "train_samples_per_s": train_samples_per_s,
+        "action_latency_ms": latency_ms, "action_latency_bf16_ms": latency_bf16_ms, "bf16_max_abs_error": bf16_err, "ddim_steps": a.ddim_steps, "train_samples_per_s": train_samples_per_s,
         "batch": b, "parameters": params, "note": "naive sampler: memory re-encoded every step, no K/V cache, fp32",
     });
     if a.json {
         println!("{out}");
     } else {
-        println!("action latency {latency_ms:.2} ms (DDIM-{}, batch 1, 1 thread); training {train_samples_per_s:.0} samples/s (batch {b}); {params} parameters", a.ddim_steps);
+        println!("action latency {latency_ms:.2} ms fp32, {latency_bf16_ms:.2} ms bf16 (max error {bf16_err:.3}) (DDIM-{}, batch 1, 1 thread); training {train_samples_per_s:.0} samples/s (batch {b}); {params} parameters", a.ddim_steps);
     }
     Ok(())
 }

@@ -196,7 +196,7 @@ impl Denoiser {
         let cmd_token = self.cmd_encoder.forward(cmd).unsqueeze(1);
         let time_token = self
             .time_mlp
-            .forward(&sinusoidal_embedding(t, self.cfg.d_model))
+            .forward(&sinusoidal_embedding(t, self.cfg.d_model).to_kind(obs.kind()))
             .unsqueeze(1);
         Tensor::cat(&[obs_tokens, cmd_token, time_token], 1) + &self.memory_pos
     }
