@@ -39,6 +39,58 @@ pub struct ReportArgs {
     /// Report folder (default: STUDY/report).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Also render a video of this many seconds per setup (its largest dataset's first seed,
+    /// flat target) into OUT/videos, shown in index.html.
+    #[arg(long, default_value_t = 0.0)]
+    videos: f64,
+}
+
+/// One `drdp render` per setup: the policy trained on the setup's largest dataset (first
+/// seed) on the flat target, plus the expert.
+fn render_videos(study: &Path, out: &Path, seconds: f64) -> Result<()> {
+    let text = std::fs::read_to_string(study.join("study.json"))
+        .with_context(|| format!("{}: not a study folder", study.display()))?;
+    let preset: StudyPreset = serde_json::from_str(&text)?;
+    let exe = std::env::current_exe()?;
+    let size = preset.sizes.last().cloned().unwrap_or_default();
+    let seed = preset.seeds.first().copied().unwrap_or(0);
+    let mut jobs: Vec<(String, String)> = vec![(
+        "expert".into(),
+        format!("expert:{}", preset.expert.display()),
+    )];
+    for setup in &preset.setups {
+        let name = drdp_data::Setup::parse(setup)?.name().to_string();
+        let dir = study.join("dp").join(format!("{name}-{size}-s{seed}"));
+        if dir.join(drdp_eval::study::TRAIN_DONE).exists() {
+            jobs.push((format!("dp_{name}_{size}"), format!("dp:{}", dir.display())));
+        }
+    }
+    for (file, policy) in jobs {
+        let dst = out
+            .join("videos")
+            .join(format!("{}.mp4", file.replace('+', "-")));
+        if dst.exists() {
+            continue;
+        }
+        eprintln!("rendering {}", dst.display());
+        let st = Command::new(&exe)
+            .args([
+                "render",
+                "--policy",
+                &policy,
+                "--target",
+                "flat",
+                "--seconds",
+            ])
+            .arg(seconds.to_string())
+            .args(["--width", "480", "--height", "360", "--out"])
+            .arg(&dst)
+            .status()?;
+        if !st.success() {
+            bail!("rendering {} failed ({st})", dst.display());
+        }
+    }
+    Ok(())
 }
 
 fn preset_path(p: &str) -> PathBuf {
@@ -320,9 +372,37 @@ pub fn run_report(a: ReportArgs) -> Result<()> {
         )?;
         plots.push(stem.with_extension("png"));
     }
+    // Videos: whatever `drdp render` left in OUT/videos (see `--videos`).
+    if a.videos > 0.0 {
+        render_videos(&a.study, &out, a.videos)?;
+    }
+    let mut videos = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(out.join("videos")) {
+        let mut names: Vec<String> = rd
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().to_string())
+            .filter(|n| n.ends_with(".mp4") && !n.ends_with(".tmp.mp4"))
+            .collect();
+        names.sort();
+        for n in names {
+            videos.push((
+                n.trim_end_matches(".mp4").replace('_', " "),
+                format!("videos/{n}"),
+            ));
+        }
+    }
+    let plot_names: Vec<String> = plots
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().to_string())
+        .collect();
+    write_atomic(
+        &out.join("index.html"),
+        report::html(&name, &cells, &paper, &plot_names, &videos).as_bytes(),
+    )?;
     println!("{md}");
     eprintln!(
-        "report: {} (tables.tex, tables.csv{})",
+        "report: {} and {} (tables.tex, tables.csv{})",
+        out.join("index.html").display(),
         out.join("report.md").display(),
         plots
             .iter()

@@ -432,3 +432,137 @@ mod tests {
         );
     }
 }
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// A static page (opens from disk, no scripts, no network): both targets' tables with the
+/// paper's values, the expert baselines, the plots, and a video per setup where rendered.
+/// `plots`: image file names beside the page; `videos`: (caption, file name).
+pub fn html(
+    study: &str,
+    cells: &[CellResult],
+    paper: &Paper,
+    plots: &[String],
+    videos: &[(String, String)],
+) -> String {
+    let mut out = format!(
+        "<!doctype html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>drdp study {s}</title>\n<style>\n\
+         body{{font-family:sans-serif;margin:2em;max-width:1400px}} table{{border-collapse:collapse;margin:1em 0}}\n\
+         td,th{{border:1px solid #bbb;padding:4px 8px;text-align:center;font-size:14px}} th{{background:#eef}}\n\
+         td.metric{{text-align:left}} .paper{{color:#777;font-size:12px}} img{{max-width:100%}}\n\
+         .videos{{display:flex;flex-wrap:wrap;gap:1em}} figure{{margin:0}}\n</style></head><body>\n\
+         <h1>Study <code>{s}</code></h1>\n<p>Ours: mean ± std over seeds; grey: the paper's value ({c}). \
+         Success rate: higher is better; tracking (m/s) and smoothness: lower is better.</p>\n",
+        s = esc(study),
+        c = esc(&paper.citation)
+    );
+    for target in ["flat", "randomized"] {
+        let (setups, sizes) = axes(cells, target);
+        if setups.is_empty() && expert(cells, target).is_none() {
+            continue;
+        }
+        out += &format!("<h2>{target} target</h2>\n");
+        if !setups.is_empty() {
+            out += "<table><tr><th>Dataset</th><th>Metric</th>";
+            for s in &setups {
+                out += &format!("<th>{}</th>", esc(setup_title(s)));
+            }
+            out += "</tr>\n";
+            for size in &sizes {
+                for (k, (m, title)) in METRICS.iter().enumerate() {
+                    out += "<tr>";
+                    if k == 0 {
+                        out += &format!("<th rowspan=\"3\">{}</th>", esc(size));
+                    }
+                    out += &format!("<td class=\"metric\">{title}</td>");
+                    for s in &setups {
+                        let ours = find(cells, target, s, size)
+                            .map(|c| fmt_pair(metric_of(c, m)))
+                            .unwrap_or_else(|| "—".into());
+                        let p = paper
+                            .value(target, Some(s), Some(size), m)
+                            .map(|p| format!("<br><span class=\"paper\">{}</span>", fmt_pair(p)))
+                            .unwrap_or_default();
+                        out += &format!("<td>{ours}{p}</td>");
+                    }
+                    out += "</tr>\n";
+                }
+            }
+            out += "</table>\n";
+        }
+        if let Some(e) = expert(cells, target) {
+            out += "<table><tr><th colspan=\"2\">Expert (source RL policy)</th></tr>\n";
+            for (m, title) in METRICS {
+                let p = paper
+                    .value(target, None, None, m)
+                    .map(|p| format!("<br><span class=\"paper\">{}</span>", fmt_pair(p)))
+                    .unwrap_or_default();
+                out += &format!(
+                    "<tr><td class=\"metric\">{title}</td><td>{}{p}</td></tr>\n",
+                    fmt_pair(metric_of(e, m))
+                );
+            }
+            out += "</table>\n";
+        }
+        for p in plots.iter().filter(|p| p.contains(target)) {
+            out += &format!(
+                "<p><img src=\"{}\" alt=\"normalized performance, {target} target\"></p>\n",
+                esc(p)
+            );
+        }
+    }
+    if !videos.is_empty() {
+        out += "<h2>Videos</h2>\n<div class=\"videos\">\n";
+        for (caption, file) in videos {
+            out += &format!(
+                "<figure><video src=\"{}\" width=\"480\" controls muted loop></video><figcaption>{}</figcaption></figure>\n",
+                esc(file),
+                esc(caption)
+            );
+        }
+        out += "</div>\n";
+    }
+    out += "</body></html>\n";
+    out
+}
+
+#[cfg(test)]
+mod html_tests {
+    use super::*;
+    use crate::metrics::Summary;
+
+    #[test]
+    fn html_page_has_tables_plots_and_videos() {
+        let c = CellResult {
+            target: "flat".into(),
+            setup: Some("all".into()),
+            size: Some("2M".into()),
+            seeds: 1,
+            summary: Summary {
+                success_rate: 1.0,
+                ..Summary::default()
+            },
+        };
+        let page = html(
+            "t<1>",
+            &[c],
+            &Paper::load(),
+            &["normalized-flat.png".into()],
+            &[("all 2M".into(), "videos/all.mp4".into())],
+        );
+        assert!(page.starts_with("<!doctype html>"));
+        assert!(page.contains("<h1>Study <code>t&lt;1&gt;</code></h1>"));
+        assert!(page.contains("<th>All</th>"));
+        assert!(page.contains("<td>1.00 ± 0.00<br><span class=\"paper\">1.00 ± 0.00</span></td>"));
+        assert!(page.contains("<img src=\"normalized-flat.png\""));
+        assert!(page.contains("<video src=\"videos/all.mp4\""));
+        assert_eq!(
+            page.matches("<table>").count(),
+            page.matches("</table>").count()
+        );
+    }
+}
