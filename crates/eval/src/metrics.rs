@@ -87,13 +87,16 @@ pub struct Summary {
 }
 
 impl Summary {
-    pub fn of_episodes(eps: &[EpisodeMetrics]) -> Summary {
-        let col = |f: &dyn Fn(&EpisodeMetrics) -> f64| -> (f64, f64) {
-            mean_std(&eps.iter().map(f).collect::<Vec<_>>())
-        };
-        let (sr, sr_std) = col(&|e| e.success() as u8 as f64);
-        let (tr, tr_std) = col(&|e| e.tracking());
-        let (sm, sm_std) = col(&|e| e.smoothness());
+    /// Means and spreads of the three metrics over `items` (episodes, or seeds' summaries).
+    fn over<T>(
+        items: &[T],
+        success: impl Fn(&T) -> f64,
+        tracking: impl Fn(&T) -> f64,
+        smoothness: impl Fn(&T) -> f64,
+    ) -> Summary {
+        let col = |f: &dyn Fn(&T) -> f64| mean_std(&items.iter().map(f).collect::<Vec<_>>());
+        let ((sr, sr_std), (tr, tr_std), (sm, sm_std)) =
+            (col(&success), col(&tracking), col(&smoothness));
         Summary {
             success_rate: sr,
             success_rate_std: sr_std,
@@ -104,21 +107,23 @@ impl Summary {
         }
     }
 
+    pub fn of_episodes(eps: &[EpisodeMetrics]) -> Summary {
+        Summary::over(
+            eps,
+            |e| e.success() as u8 as f64,
+            |e| e.tracking(),
+            |e| e.smoothness(),
+        )
+    }
+
     /// Mean ± std over seeds of per-seed means (how the paper reports its tables).
     pub fn over_seeds(per_seed: &[Summary]) -> Summary {
-        let col =
-            |f: &dyn Fn(&Summary) -> f64| mean_std(&per_seed.iter().map(f).collect::<Vec<_>>());
-        let (sr, sr_std) = col(&|s| s.success_rate);
-        let (tr, tr_std) = col(&|s| s.tracking);
-        let (sm, sm_std) = col(&|s| s.smoothness);
-        Summary {
-            success_rate: sr,
-            success_rate_std: sr_std,
-            tracking: tr,
-            tracking_std: tr_std,
-            smoothness: sm,
-            smoothness_std: sm_std,
-        }
+        Summary::over(
+            per_seed,
+            |s| s.success_rate,
+            |s| s.tracking,
+            |s| s.smoothness,
+        )
     }
 }
 
