@@ -2,6 +2,7 @@
 #   make demo   run the main job on the embedded default
 #   make test   run the test suite
 # Both fetch the native dependencies first (scripts/deps.py, idempotent, cached in ~/.cache/drdp).
+# `make deps GPU=1` also fetches the CUDA libraries for `drdp dp train --device cuda`.
 PYTHON ?= python3
 CARGO ?= cargo
 
@@ -9,7 +10,7 @@ CARGO ?= cargo
 
 deps:
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "drdp: python3 is missing: install Python 3 with pip (apt install python3-pip) and rerun." >&2; exit 1; }
-	@$(PYTHON) scripts/deps.py
+	@$(PYTHON) scripts/deps.py $(if $(GPU),--gpu,)
 
 test: deps
 	$(CARGO) test --workspace --release

@@ -7,7 +7,10 @@ Downloads (once, into ~/.cache/drdp/wheels, checked by sha256) and extracts into
   .deps/libtorch/{lib,include}                                  from torch==2.15.0 (--no-deps)
   .deps/libtorch/lib/libcudart*, libcupti*                      from nvidia-cuda-runtime / nvidia-cuda-cupti
   .deps/ffmpeg/ffmpeg (static build, for `drdp render`)          from imageio-ffmpeg==0.6.0
-Usage: deps.py [--no-torch]
+With --gpu (make deps GPU=1), also the CUDA libraries the torch wheel declares (cuda-toolkit
+extras, cuDNN, cuSPARSELt, NCCL, NVSHMEM; several GB), unpacked into .deps/libtorch/lib, so that
+`--device cuda` can load libtorch_cuda.so.
+Usage: deps.py [--no-torch] [--gpu]
 """
 import hashlib, os, shutil, subprocess, sys, zipfile
 from pathlib import Path
@@ -176,6 +179,49 @@ def install_ffmpeg():
     write_stamp(dest, "ffmpeg")
 
 
+def install_gpu():
+    """The CUDA libraries torch==2.15.0 requires on Linux, read from the wheel's own metadata."""
+    lib = DEPS / "libtorch" / "lib"
+    stamp = lib / "gpu.stamp"
+    if stamp.is_file():
+        return
+    with zipfile.ZipFile(fetch("torch")) as zf:
+        meta = next(n for n in zf.namelist() if n.endswith(".dist-info/METADATA"))
+        text = zf.read(meta).decode()
+    reqs = []
+    for line in text.splitlines():
+        if not line.startswith("Requires-Dist:"):
+            continue
+        req, _, marker = line[len("Requires-Dist:"):].partition(";")
+        req = req.strip()
+        if ("nvidia" in req or req.startswith("cuda-toolkit")) and "extra ==" not in marker:
+            reqs.append(req)
+    if not reqs:
+        die("the torch wheel declares no CUDA libraries; check the pin in scripts/deps.py.")
+    gpu_cache = CACHE / "gpu"
+    gpu_cache.mkdir(parents=True, exist_ok=True)
+    print(f"drdp deps: downloading the CUDA libraries ({', '.join(reqs)}) into {gpu_cache}", file=sys.stderr)
+    cmd = [sys.executable, "-m", "pip", "download", "--only-binary=:all:", "--disable-pip-version-check",
+           "-q", "-d", str(gpu_cache), "--python-version", "3.11", "--implementation", "cp",
+           "--platform", "manylinux_2_28_x86_64", "--platform", "manylinux_2_27_x86_64",
+           "--platform", "manylinux2014_x86_64", "--platform", "manylinux_2_17_x86_64"] + reqs
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        die("could not download the CUDA libraries (no network or PyPI unreachable?). pip said: "
+            + (r.stderr.strip().splitlines() or ["nothing"])[-1])
+    n = 0
+    for whl in sorted(gpu_cache.glob("*.whl")):
+        with zipfile.ZipFile(whl) as zf:
+            for m in zf.namelist():
+                base = m.rsplit("/", 1)[-1]
+                if m.startswith("nvidia/") and "/lib/" in m and ".so" in base:
+                    with zf.open(m) as src, open(lib / base, "wb") as dst:
+                        shutil.copyfileobj(src, dst, 1 << 20)
+                    n += 1
+    stamp.write_text(f"{n} libraries\n")
+    print(f"drdp deps: {n} CUDA libraries in {lib}", file=sys.stderr)
+
+
 def main():
     DEPS.mkdir(exist_ok=True)
     install_mujoco()
@@ -183,6 +229,10 @@ def main():
     if "--no-torch" not in sys.argv:
         install_torch()
     install_ffmpeg()
+    if "--gpu" in sys.argv:
+        if "--no-torch" in sys.argv:
+            die("--gpu needs libtorch; drop --no-torch.")
+        install_gpu()
     print(f"drdp deps: ready in {DEPS}", file=sys.stderr)
 
 

@@ -40,6 +40,9 @@ pub struct TrainArgs {
     checkpoint_every: u64,
     #[arg(long, default_value_t = 2)]
     threads: i32,
+    /// cpu, cuda[:N] or auto (CUDA when usable; needs `make deps GPU=1`).
+    #[arg(long, default_value = "cpu")]
+    device: String,
     /// Continue the run in --out from its last checkpoint, exactly (same config and seed).
     #[arg(long)]
     resume: bool,
@@ -159,7 +162,11 @@ fn train(a: TrainArgs) -> Result<()> {
         data.episode_ends.len(),
         a.dataset.len()
     );
-    let mut trainer = Trainer::new(cfg.clone(), data)?;
+    let device = drdp_nn::device::select(&a.device).map_err(anyhow::Error::msg)?;
+    if device != tch::Device::Cpu {
+        eprintln!("training on {device:?}");
+    }
+    let mut trainer = Trainer::with_device(cfg.clone(), data, device)?;
     std::fs::create_dir_all(&a.out)?;
     let metrics_path = a.out.join("metrics.jsonl");
     let mut losses = Vec::new();

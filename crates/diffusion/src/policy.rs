@@ -40,7 +40,13 @@ pub struct CheckpointMeta {
 pub fn save_checkpoint(trainer: &Trainer, dir: &Path) -> Result<(), CheckpointError> {
     std::fs::create_dir_all(dir).map_err(|e| cerr(dir, e))?;
     let w = dir.join("model.safetensors.tmp");
-    Tensor::write_safetensors(&trainer.ema.shadow, &w).map_err(|e| cerr(&w, e))?;
+    let cpu: Vec<(String, Tensor)> = trainer
+        .ema
+        .shadow
+        .iter()
+        .map(|(n, t)| (n.clone(), t.to_device(Device::Cpu)))
+        .collect();
+    Tensor::write_safetensors(&cpu, &w).map_err(|e| cerr(&w, e))?;
     std::fs::rename(&w, dir.join("model.safetensors")).map_err(|e| cerr(dir, e))?;
     let meta = CheckpointMeta {
         train: trainer.cfg.clone(),

@@ -90,7 +90,9 @@ impl Schedule {
             .map(|&i| (1.0 - self.alphas_cumprod[i]).sqrt() as f32)
             .collect();
         let shape = [t.len() as i64, 1, 1];
-        x0 * Tensor::from_slice(&a).view(shape) + noise * Tensor::from_slice(&s).view(shape)
+        let d = x0.device();
+        x0 * Tensor::from_slice(&a).view(shape).to_device(d)
+            + noise * Tensor::from_slice(&s).view(shape).to_device(d)
     }
 
     /// DDPM posterior q(x_{t−1} | x_t, x̂_0): (coefficient of x̂_0, coefficient of x_t, variance).

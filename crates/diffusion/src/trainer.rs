@@ -80,6 +80,8 @@ pub struct Trainer {
     cmd: Vec<f32>,
     sampler: WindowSampler,
     pub step: u64,
+    /// Where the model and its optimizer live (batches are cut on the CPU and moved there).
+    pub device: Device,
 }
 
 /// The seed of everything random in gradient step `step` (window picks, diffusion steps,
@@ -98,8 +100,17 @@ impl Trainer {
     /// place: the columns move into the trainer, so an 8M-transition dataset is held once
     /// (2.7 GB of f32 for observations, actions and commands), not twice.
     pub fn new(cfg: TrainConfig, data: Dataset) -> Result<Trainer, tch::TchError> {
+        Trainer::with_device(cfg, data, Device::Cpu)
+    }
+
+    /// As `new`, training on `device` (see `drdp_nn::device::select`).
+    pub fn with_device(
+        cfg: TrainConfig,
+        data: Dataset,
+        device: Device,
+    ) -> Result<Trainer, tch::TchError> {
         tch::manual_seed(cfg.seed as i64);
-        let vs = nn::VarStore::new(Device::Cpu);
+        let vs = nn::VarStore::new(device);
         let model = Denoiser::new(&vs.root(), &cfg.model);
         let params: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
         let opt = Adam::adamw(params, cfg.beta1, cfg.beta2, cfg.weight_decay);
@@ -134,6 +145,7 @@ impl Trainer {
             cmd,
             sampler,
             step: 0,
+            device,
         })
     }
 
@@ -162,10 +174,15 @@ impl Trainer {
                 a.extend_from_slice(&self.act[f * ad..(f + 1) * ad]);
             }
         }
+        let d = self.device;
         (
-            Tensor::from_slice(&o).view([b as i64, m.n_obs, m.obs_dim]),
-            Tensor::from_slice(&c).view([b as i64, 3]),
-            Tensor::from_slice(&a).view([b as i64, m.horizon, m.act_dim]),
+            Tensor::from_slice(&o)
+                .view([b as i64, m.n_obs, m.obs_dim])
+                .to_device(d),
+            Tensor::from_slice(&c).view([b as i64, 3]).to_device(d),
+            Tensor::from_slice(&a)
+                .view([b as i64, m.horizon, m.act_dim])
+                .to_device(d),
         )
     }
 
@@ -179,9 +196,10 @@ impl Trainer {
         let t: Vec<usize> = (0..b)
             .map(|_| rng.random_range(0..self.sched.train_steps()))
             .collect();
-        let noise = Tensor::randn(x0.size(), (Kind::Float, Device::Cpu));
+        let noise = Tensor::randn(x0.size(), (Kind::Float, self.device));
         let xt = self.sched.add_noise(&x0, &noise, &t);
-        let tt = Tensor::from_slice(&t.iter().map(|&v| v as i64).collect::<Vec<_>>());
+        let tt = Tensor::from_slice(&t.iter().map(|&v| v as i64).collect::<Vec<_>>())
+            .to_device(self.device);
         let pred = self.model.forward(&xt, &tt, &obs, &cmd, true);
         let loss = (pred - noise).square().mean(Kind::Float);
         let lr = cosine_with_warmup(
@@ -230,6 +248,10 @@ impl Trainer {
                 .map(|(n, t)| (format!("ema.{n}"), t.shallow_clone())),
         );
         tensors.extend(self.opt.state());
+        let mut tensors: Vec<(String, Tensor)> = tensors
+            .into_iter()
+            .map(|(n, t)| (n, t.to_device(Device::Cpu)))
+            .collect();
         tensors.sort_by(|a, b| a.0.cmp(&b.0));
         let tmp = dir.join(format!("{STATE_FILE}.tmp"));
         Tensor::write_safetensors(&tensors, &tmp).map_err(|x| e(&tmp, x.to_string()))?;

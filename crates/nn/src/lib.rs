@@ -3,6 +3,8 @@
 //! - `adam`: Adam (coupled L2, PyTorch `Adam`) and AdamW (decoupled, PyTorch `AdamW`) with
 //!   their moments in plain tensors, so checkpoints hold them and `--resume` is exact
 //!   (tch's built-in optimizers cannot save their state).
+//! - `device`: `--device cpu|cuda|auto`, loading libtorch's CUDA backend on demand.
 pub mod adam;
+pub mod device;
 
 pub use adam::Adam;
