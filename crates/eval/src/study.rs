@@ -80,10 +80,17 @@ pub struct DpSection {
     pub config: PathBuf,
     #[serde(default = "two")]
     pub threads: usize,
+    /// `drdp dp train --device`: cpu, cuda or auto.
+    #[serde(default = "cpu")]
+    pub device: String,
 }
 
 fn two() -> usize {
     2
+}
+
+fn cpu() -> String {
+    "cpu".into()
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -467,6 +474,8 @@ impl Study {
                         t.seed.to_string(),
                         "--threads".into(),
                         p.dp.threads.to_string(),
+                        "--device".into(),
+                        p.dp.device.clone(),
                         "--out".into(),
                         s(&self.dp_dir(i)),
                         "--resume".into(),
