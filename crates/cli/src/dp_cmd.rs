@@ -253,14 +253,14 @@ fn train(a: TrainArgs) -> Result<()> {
             writeln!(
                 metrics,
                 "{}",
-                json!({"step": step, "eval_target": target.name(), "eval_success_rate": r.success_rate, "eval_tracking": r.tracking, "eval_smoothness": r.smoothness})
+                json!({"step": step, "eval_target": target.name(), "eval_success_rate": r.metrics.success_rate, "eval_tracking": r.metrics.tracking, "eval_smoothness": r.metrics.smoothness})
             )?;
             bar.println(format!(
                 "step {step}: {} success {:.2}, tracking {:.3} m/s, smoothness {:.1}",
                 target.name(),
-                r.success_rate,
-                r.tracking,
-                r.smoothness
+                r.metrics.success_rate,
+                r.metrics.tracking,
+                r.metrics.smoothness
             ));
         }
     }
@@ -301,17 +301,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string(&r)?);
     } else {
-        println!(
-            "{} on {}: success {:.3} ± {:.3}, tracking {:.3} ± {:.3} m/s, smoothness {:.2} ± {:.2}",
-            r.policy,
-            target.name(),
-            r.success_rate,
-            r.success_rate_std,
-            r.tracking,
-            r.tracking_std,
-            r.smoothness,
-            r.smoothness_std
-        );
+        println!("{r}");
     }
     Ok(())
 }

@@ -138,11 +138,7 @@ fn eval(a: EvalArgs) -> Result<()> {
     if a.json {
         println!("{}", serde_json::to_string(&result)?);
     } else {
-        println!(
-            "{} on {}: success {:.3} ± {:.3}, tracking {:.3} ± {:.3} m/s, smoothness {:.2} ± {:.2} ({} episodes)",
-            result.policy, target.name(), result.success_rate, result.success_rate_std, result.tracking, result.tracking_std,
-            result.smoothness, result.smoothness_std, result.episodes
-        );
+        println!("{result}");
     }
     Ok(())
 }

@@ -16,15 +16,31 @@ pub struct EvalResult {
     pub policy: String,
     pub episodes: usize,
     pub steps: u32,
-    pub success_rate: f64,
-    pub success_rate_std: f64,
-    /// Mean over steps of ‖v_xy − v̂_xy‖ (base frame, m/s), averaged over episodes.
-    pub tracking: f64,
-    pub tracking_std: f64,
-    /// Σ_t ‖a_t − a_{t−1}‖² over the episode, averaged over episodes.
-    pub smoothness: f64,
-    pub smoothness_std: f64,
+    /// Success rate, tracking (mean over steps of ‖v_xy − v̂_xy‖, base frame, m/s) and
+    /// smoothness (Σ_t ‖a_t − a_{t−1}‖²), each averaged over episodes with its std.
+    #[serde(flatten)]
+    pub metrics: Summary,
     pub mean_episode_length_s: f64,
+}
+
+impl std::fmt::Display for EvalResult {
+    /// One line: "POLICY on TARGET: success …, tracking … m/s, smoothness … (N episodes)".
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let m = &self.metrics;
+        write!(
+            f,
+            "{} on {}: success {:.3} ± {:.3}, tracking {:.3} ± {:.3} m/s, smoothness {:.2} ± {:.2} ({} episodes)",
+            self.policy,
+            self.target.name(),
+            m.success_rate,
+            m.success_rate_std,
+            m.tracking,
+            m.tracking_std,
+            m.smoothness,
+            m.smoothness_std,
+            self.episodes
+        )
+    }
 }
 
 /// Runs `envs` environments of `target` for one episode each with `policy`.
@@ -89,12 +105,7 @@ pub fn evaluate_with(
         policy: policy.name(),
         episodes: envs,
         steps,
-        success_rate: s.success_rate,
-        success_rate_std: s.success_rate_std,
-        tracking: s.tracking,
-        tracking_std: s.tracking_std,
-        smoothness: s.smoothness,
-        smoothness_std: s.smoothness_std,
+        metrics: s,
         mean_episode_length_s: mean_std(&lengths).0,
     })
 }
@@ -118,11 +129,11 @@ mod tests {
             &default_assets_dir(),
         )
         .unwrap();
-        assert_eq!(r.success_rate, 1.0);
+        assert_eq!(r.metrics.success_rate, 1.0);
         assert_eq!(r.steps, 100);
         // Standing still against a 1 m/s command: tracking error ≈ 1 m/s.
-        assert!((r.tracking - 1.0).abs() < 0.1, "{r:?}");
-        assert_eq!(r.smoothness, 0.0);
+        assert!((r.metrics.tracking - 1.0).abs() < 0.1, "{r:?}");
+        assert_eq!(r.metrics.smoothness, 0.0);
         assert!((r.mean_episode_length_s - 2.0).abs() < 1e-9);
     }
 
@@ -151,7 +162,7 @@ mod tests {
             &default_assets_dir(),
         )
         .unwrap();
-        assert!(r.success_rate < 1.0, "{r:?}");
-        assert!(r.smoothness > 100.0, "{r:?}");
+        assert!(r.metrics.success_rate < 1.0, "{r:?}");
+        assert!(r.metrics.smoothness > 100.0, "{r:?}");
     }
 }

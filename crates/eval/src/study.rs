@@ -545,9 +545,9 @@ impl Study {
                 size,
                 seed,
                 target: e.target.name().into(),
-                success_rate: r.success_rate,
-                tracking: r.tracking,
-                smoothness: r.smoothness,
+                success_rate: r.metrics.success_rate,
+                tracking: r.metrics.tracking,
+                smoothness: r.metrics.smoothness,
                 episodes: r.episodes,
             });
         }
