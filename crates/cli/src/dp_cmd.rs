@@ -18,6 +18,27 @@ pub enum DpCommand {
     Train(TrainArgs),
     /// Evaluate a diffusion policy with the study's protocol (SPEC §5).
     Eval(EvalArgs),
+    /// Open-loop check: feed a dataset's recorded observations to the policy and compare its
+    /// actions with the recorded ones (imitation error without compounding drift).
+    Replay(ReplayArgs),
+}
+
+#[derive(Args)]
+pub struct ReplayArgs {
+    #[arg(long)]
+    checkpoint: std::path::PathBuf,
+    #[arg(long)]
+    dataset: std::path::PathBuf,
+    /// Episodes replayed (the first N).
+    #[arg(long, default_value_t = 4)]
+    episodes: usize,
+    /// Steps per episode at most.
+    #[arg(long, default_value_t = 200)]
+    steps: usize,
+    #[arg(long, default_value_t = 10)]
+    ddim_steps: usize,
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -119,6 +140,7 @@ pub fn run(cmd: DpCommand) -> Result<()> {
         DpCommand::Bench(a) => bench(a),
         DpCommand::Train(a) => train(a),
         DpCommand::Eval(a) => eval(a),
+        DpCommand::Replay(a) => replay(a),
     }
 }
 
@@ -302,6 +324,69 @@ fn eval(a: EvalArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&r)?);
     } else {
         println!("{r}");
+    }
+    Ok(())
+}
+
+fn replay(a: ReplayArgs) -> Result<()> {
+    use drdp_sim::{BatchPolicy, ACTION_DIM, OBS_DIM};
+    tch::set_num_threads(1);
+    let data = drdp_data::reader::load(
+        std::slice::from_ref(&a.dataset),
+        &["observation.state", "action"],
+    )?;
+    let mut policy = drdp_diffusion::policy::DpPolicy::load(&a.checkpoint, a.ddim_steps, 1, 0)?;
+    let (obs, act) = (data.column("observation.state"), data.column("action"));
+    // Per-dimension spread of the recorded actions: the scale errors are judged against.
+    let n = data.frames() as f64;
+    let mut mean = [0.0f64; ACTION_DIM];
+    let mut var = [0.0f64; ACTION_DIM];
+    for f in act.chunks(ACTION_DIM) {
+        for j in 0..ACTION_DIM {
+            mean[j] += f[j] as f64 / n;
+        }
+    }
+    for f in act.chunks(ACTION_DIM) {
+        for j in 0..ACTION_DIM {
+            var[j] += (f[j] as f64 - mean[j]).powi(2) / n;
+        }
+    }
+    let (mut se_dp, mut se_hold, mut count) = (0.0f64, 0.0f64, 0usize);
+    let mut out = vec![0.0f32; ACTION_DIM];
+    for (k, (s, e)) in data.episodes().into_iter().take(a.episodes).enumerate() {
+        policy.reset_env(0);
+        let _ = k;
+        for t in s..e.min(s + a.steps) {
+            policy.act(&obs[t * OBS_DIM..(t + 1) * OBS_DIM], &[], &mut out);
+            let rec = &act[t * ACTION_DIM..(t + 1) * ACTION_DIM];
+            for j in 0..ACTION_DIM {
+                se_dp += ((out[j] - rec[j]) as f64).powi(2) / var[j].max(1e-12);
+                if t > s {
+                    let prev = act[(t - 1) * ACTION_DIM + j];
+                    se_hold += ((prev - rec[j]) as f64).powi(2) / var[j].max(1e-12);
+                }
+            }
+            count += 1;
+        }
+    }
+    anyhow::ensure!(count > 0, "{}: no frames to replay", a.dataset.display());
+    let k = (count * ACTION_DIM) as f64;
+    // 1.0 = as bad as always predicting the mean action; the hold baseline repeats the last
+    // recorded action (what a policy that only copies its history would do).
+    let r = json!({
+        "frames": count,
+        "normalized_mse": se_dp / k,
+        "hold_last_action_normalized_mse": se_hold / k,
+        "mean_action_normalized_mse": 1.0,
+    });
+    if a.json {
+        println!("{r}");
+    } else {
+        println!(
+            "{count} frames: normalized MSE {:.3} (predicting the mean: 1.0; repeating the last recorded action: {:.3})",
+            se_dp / k,
+            se_hold / k
+        );
     }
     Ok(())
 }
