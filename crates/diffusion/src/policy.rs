@@ -86,25 +86,7 @@ impl DpPolicy {
         let mut vs = nn::VarStore::new(Device::Cpu);
         let model = Denoiser::new(&vs.root(), &meta.train.model);
         let wf = dir.join("model.safetensors");
-        let tensors = Tensor::read_safetensors(&wf)
-            .map_err(|e| cerr(&wf, format!("not a readable safetensors file: {e}")))?;
-        for (name, mut var) in vs.variables() {
-            let src = tensors
-                .iter()
-                .find(|(n, _)| *n == name)
-                .ok_or_else(|| cerr(&wf, format!("missing tensor `{name}`")))?;
-            if src.1.size() != var.size() {
-                return Err(cerr(
-                    &wf,
-                    format!(
-                        "tensor `{name}` has shape {:?}, expected {:?}",
-                        src.1.size(),
-                        var.size()
-                    ),
-                ));
-            }
-            tch::no_grad(|| var.copy_(&src.1));
-        }
+        drdp_nn::weights::load_into(&vs, &wf).map_err(|m| cerr(&wf, m))?;
         vs.freeze();
         let m = &meta.train.model;
         if m.obs_dim as usize != OBS_DIM || m.act_dim as usize != ACTION_DIM {

@@ -3,8 +3,10 @@
 //! - `adam`: Adam (coupled L2, PyTorch `Adam`) and AdamW (decoupled, PyTorch `AdamW`) with
 //!   their moments in plain tensors, so checkpoints hold them and `--resume` is exact
 //!   (tch's built-in optimizers cannot save their state).
+//! - `weights`: a safetensors file into a VarStore, by name, with clear mismatch errors.
 //! - `device`: `--device cpu|cuda|auto`, loading libtorch's CUDA backend on demand.
 pub mod adam;
 pub mod device;
+pub mod weights;
 
 pub use adam::Adam;

@@ -1,7 +1,7 @@
 //! The trained actor as a `BatchPolicy`: normalizes observations with the saved statistics
 //! and returns the deterministic mean action (the expert "acts deterministically").
 use crate::checkpoint::{
-    err, read_json, read_tensors, write_json, write_tensors, CheckpointError, NormalizerState,
+    err, read_json, write_json, write_tensors, CheckpointError, NormalizerState,
 };
 use crate::networks::{mlp, Activation};
 use crate::normalizer::Normalizer;
@@ -70,26 +70,8 @@ impl ExpertPolicy {
             meta.act_dim as i64,
             Activation::Elu,
         );
-        let tensors = read_tensors(&dir.join("policy.safetensors"))?;
-        for (name, mut var) in vs.variables() {
-            let src = tensors.iter().find(|(n, _)| *n == name).ok_or_else(|| {
-                err(
-                    &dir.join("policy.safetensors"),
-                    format!("missing tensor `{name}`"),
-                )
-            })?;
-            if src.1.size() != var.size() {
-                return Err(err(
-                    &dir.join("policy.safetensors"),
-                    format!(
-                        "tensor `{name}` has shape {:?}, expected {:?}",
-                        src.1.size(),
-                        var.size()
-                    ),
-                ));
-            }
-            tch::no_grad(|| var.copy_(&src.1));
-        }
+        let wf = dir.join("policy.safetensors");
+        drdp_nn::weights::load_into(&vs, &wf).map_err(|m| err(&wf, m))?;
         vs.freeze();
         let env = std::fs::read_to_string(dir.join("env.toml"))
             .ok()
