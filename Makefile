@@ -17,12 +17,13 @@ test: deps
 
 # The quick study end to end with the shipped expert: collect 3 setups × 2 sizes, train a
 # small diffusion policy on each, evaluate on both targets, print the paper-layout table and
-# write the report (Markdown, LaTeX, CSV, plots). Resumable: rerun to continue after a kill.
+# write the report (index.html with videos, Markdown, LaTeX, CSV, plots). Resumable: rerun to
+# continue after a kill.
 demo: deps
 	$(CARGO) build --release -p drdp-cli
 	./target/release/drdp study --preset quick --out runs/study-quick
-	./target/release/drdp report runs/study-quick --out runs/study-quick/report > /dev/null
-	@echo "report: runs/study-quick/report/report.md (plots: runs/study-quick/report/normalized-*.png)"
+	./target/release/drdp report runs/study-quick --out runs/study-quick/report --videos 4 > /dev/null
+	@echo "report: open runs/study-quick/report/index.html (tables, plots, a 4 s video per setup); Markdown: report.md"
 
 bench: deps
 	$(CARGO) bench -p drdp-sim
