@@ -225,7 +225,7 @@ where
             .x_label_formatter(&|x| {
                 let k = (x - 0.5).round();
                 if (x - 0.5 - k).abs() < 1e-6 && k >= 0.0 && (k as usize) < cats.len() {
-                    crate::plot::short(&cats[k as usize])
+                    cats[k as usize].clone()
                 } else {
                     String::new()
                 }
@@ -257,10 +257,6 @@ where
     }
     root.present().map_err(|e| anyhow!("{e:?}"))?;
     Ok(())
-}
-
-pub(crate) fn short(s: &str) -> String {
-    s.to_string()
 }
 
 /// Writes `stem.png` and `stem.svg` with the bar panels stacked vertically.

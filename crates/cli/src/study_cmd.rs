@@ -182,6 +182,8 @@ pub fn run_study(a: StudyArgs) -> Result<()> {
 
 struct Running {
     stage: Stage,
+    cmd: drdp_eval::study::StageCommand,
+    log: PathBuf,
     child: Child,
     started: Instant,
 }
@@ -244,6 +246,8 @@ fn run_stages(
                 .with_context(|| format!("starting {}", exe.display()))?;
             running.push(Running {
                 stage: st,
+                cmd,
+                log,
                 child,
                 started: Instant::now(),
             });
@@ -281,16 +285,11 @@ fn run_stages(
             let hint = if jobs == 1 {
                 String::new()
             } else {
-                format!(
-                    "; its log: {}",
-                    logs.join(format!("{}.log", label.replace(' ', "-")))
-                        .display()
-                )
+                format!("; its log: {}", r.log.display())
             };
             bail!("stage `{label}` failed ({status}){hint}; rerun the same command to resume");
         }
-        let cmd = study.command(r.stage);
-        if let Some(to) = &cmd.stdout_to {
+        if let Some(to) = &r.cmd.stdout_to {
             use std::io::Read;
             let mut text = String::new();
             r.child

@@ -227,6 +227,7 @@ struct StateMeta {
     train: TrainConfig,
     step: u64,
     ema_step: u64,
+    adam_step: i64,
 }
 
 impl Trainer {
@@ -247,7 +248,7 @@ impl Trainer {
                 .iter()
                 .map(|(n, t)| (format!("ema.{n}"), t.shallow_clone())),
         );
-        tensors.extend(self.opt.state());
+        tensors.extend(self.opt.moments());
         let mut tensors: Vec<(String, Tensor)> = tensors
             .into_iter()
             .map(|(n, t)| (n, t.to_device(Device::Cpu)))
@@ -260,6 +261,7 @@ impl Trainer {
             train: self.cfg.clone(),
             step: self.step,
             ema_step: self.ema.step,
+            adam_step: self.opt.step,
         };
         let tmp = dir.join(format!("{STATE_META}.tmp"));
         std::fs::write(&tmp, serde_json::to_string_pretty(&meta).expect("json"))
@@ -316,8 +318,9 @@ impl Trainer {
             Ok(())
         })?;
         self.opt
-            .load_state(|k| map.get(k).map(|t| t.shallow_clone()))
+            .load_moments(|k| map.get(k).map(|t| t.shallow_clone()))
             .map_err(|m| e(&sp, m))?;
+        self.opt.step = meta.adam_step;
         self.step = meta.step;
         self.ema.step = meta.ema_step;
         Ok(())

@@ -47,20 +47,19 @@ impl Adam {
         a
     }
 
-    /// The moments and the step count as named tensors (`adam.m.<param>`, `adam.v.<param>`,
-    /// `adam.step`), for a checkpoint.
-    pub fn state(&self) -> Vec<(String, Tensor)> {
-        let mut out = Vec::with_capacity(2 * self.params.len() + 1);
+    /// The moments as named tensors (`adam.m.<param>`, `adam.v.<param>`), for a checkpoint;
+    /// the step count (`self.step`) goes into the caller's JSON state.
+    pub fn moments(&self) -> Vec<(String, Tensor)> {
+        let mut out = Vec::with_capacity(2 * self.params.len());
         for (i, (n, _)) in self.params.iter().enumerate() {
             out.push((format!("adam.m.{n}"), self.m[i].shallow_clone()));
             out.push((format!("adam.v.{n}"), self.v[i].shallow_clone()));
         }
-        out.push(("adam.step".into(), Tensor::from_slice(&[self.step])));
         out
     }
 
-    /// Restores what `state` saved; `find(name)` looks a tensor up in the checkpoint.
-    pub fn load_state(
+    /// Restores what `moments` saved; `find(name)` looks a tensor up in the checkpoint.
+    pub fn load_moments(
         &mut self,
         mut find: impl FnMut(&str) -> Option<Tensor>,
     ) -> Result<(), String> {
@@ -79,8 +78,6 @@ impl Adam {
                 tch::no_grad(|| dst.copy_(&src));
             }
         }
-        let st = find("adam.step").ok_or("tensor `adam.step` is missing")?;
-        self.step = st.int64_value(&[0]);
         Ok(())
     }
 

@@ -254,19 +254,19 @@ impl Runner {
         };
         let opt = &mut self.learner.opt;
         tch::no_grad(|| -> Result<(), CheckpointError> {
-            for (i, (name, p)) in opt.params.iter_mut().enumerate() {
+            for (name, p) in opt.params.iter_mut() {
                 let src = find(name)?;
                 if src.size() != p.size() {
                     return Err(err(&file, format!("tensor `{name}` has shape {:?}, expected {:?} (different network sizes?)", src.size(), p.size())));
                 }
                 p.copy_(src);
-                if with_optimizer {
-                    opt.m[i].copy_(find(&format!("adam.m.{name}"))?);
-                    opt.v[i].copy_(find(&format!("adam.v.{name}"))?);
-                }
             }
             Ok(())
         })?;
+        if with_optimizer {
+            opt.load_moments(|k| find(k).ok().map(|t| t.shallow_clone()))
+                .map_err(|m| err(&file, m))?;
+        }
         self.obs_norm = (&st.obs_norm).into();
         self.critic_norm = (&st.critic_norm).into();
         if self.amp_norm.is_some() {
@@ -551,11 +551,10 @@ impl Runner {
     pub fn save(&self) -> Result<(), TrainError> {
         let opt = &self.learner.opt;
         let mut tensors: Vec<(String, tch::Tensor)> = Vec::new();
-        for (i, (name, p)) in opt.params.iter().enumerate() {
+        for (name, p) in opt.params.iter() {
             tensors.push((name.clone(), p.detach()));
-            tensors.push((format!("adam.m.{name}"), opt.m[i].shallow_clone()));
-            tensors.push((format!("adam.v.{name}"), opt.v[i].shallow_clone()));
         }
+        tensors.extend(opt.moments());
         let st = RunState {
             iteration: self.iteration,
             env_steps: self.env_steps,
