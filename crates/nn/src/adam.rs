@@ -160,17 +160,17 @@ mod tests {
         opt.step(0.1);
         let got = p.detach().double_value(&[0]);
         assert!((got - 0.899).abs() < 1e-6, "{got}");
-        // The state round-trips.
-        let st = opt.state();
+        // The moments round-trip (the step count travels in the caller's JSON state).
+        let st = opt.moments();
         let mut other = Adam::adamw(vec![("w".into(), p.detach().copy())], 0.9, 0.95, 0.01);
         other
-            .load_state(|k| {
+            .load_moments(|k| {
                 st.iter()
                     .find(|(n, _)| n == k)
                     .map(|(_, t)| t.shallow_clone())
             })
             .unwrap();
-        assert_eq!(other.step, 1);
+        assert_eq!(other.v[0].double_value(&[0]), opt.v[0].double_value(&[0]));
         assert_eq!(other.m[0].double_value(&[0]), opt.m[0].double_value(&[0]));
     }
 
