@@ -166,10 +166,13 @@ fn inspect(a: InspectArgs) -> Result<()> {
     let clip = Clip::load(&a.file)?;
     let first = clip.root_pos[0];
     let last = clip.root_pos[clip.frames() - 1];
+    // What the study's smoothness metric would be for a policy that tracks the clip exactly.
+    let control = drdp_sim::config::ControlConfig::default();
+    let smoothness = clip.action_smoothness(control.action_scale, control.policy_dt_s(), 10.0);
     let out = json!({
         "name": clip.name, "frames": clip.frames(), "fps": clip.fps, "duration_s": clip.duration_s(),
         "mean_root_speed_mps": clip.mean_root_speed(),
-        "root_start": first, "root_end": last,
+        "root_start": first, "root_end": last, "tracking_smoothness_10s": smoothness,
         "keypoints": clip.keypoints.as_ref().map(|k| k.tracks.iter().map(|t| t.keypoint.name()).collect::<Vec<_>>()),
     });
     if a.json {
@@ -186,6 +189,11 @@ fn inspect(a: InspectArgs) -> Result<()> {
         println!(
             "root from [{:.2}, {:.2}, {:.2}] to [{:.2}, {:.2}, {:.2}]",
             first[0], first[1], first[2], last[0], last[1], last[2]
+        );
+        println!(
+            "smoothness of exact tracking (SPEC §5, 10 s at {} Hz, action scale {}): {smoothness:.1}",
+            (1.0 / control.policy_dt_s()).round(),
+            control.action_scale
         );
     }
     Ok(())

@@ -144,6 +144,40 @@ impl Clip {
         dist / self.duration_s()
     }
 
+    /// Joint positions at time `t` (s), linearly interpolated and held at the ends.
+    pub fn joint_pos_at(&self, t: f64) -> [f64; NUM_JOINTS] {
+        let n = self.frames();
+        let x = (t * self.fps).clamp(0.0, (n.max(1) - 1) as f64);
+        let (i, w) = (x.floor() as usize, x.fract());
+        let j = (i + 1).min(n - 1);
+        let (a, b) = (&self.joint_pos[i], &self.joint_pos[j]);
+        std::array::from_fn(|k| a[k] + w * (b[k] - a[k]))
+    }
+
+    /// The study's smoothness (SPEC §5: Σ_t ‖a_t − a_{t−1}‖² over an episode of `seconds`)
+    /// of a policy that tracks this clip exactly at `policy_dt`, with q_des = q_default +
+    /// `action_scale`·a, i.e. a = Δq / action_scale. The per-step mean over the clip is
+    /// scaled to the episode length, so short clips are comparable. A floor for what an expert
+    /// imitating the clip can score: PD lag only adds to it.
+    pub fn action_smoothness(&self, action_scale: f64, policy_dt: f64, seconds: f64) -> f64 {
+        let steps = (self.duration_s() / policy_dt).floor() as usize;
+        if steps == 0 {
+            return 0.0;
+        }
+        let mut prev = self.joint_pos_at(0.0);
+        let mut sum = 0.0;
+        for k in 1..=steps {
+            let q = self.joint_pos_at(k as f64 * policy_dt);
+            sum += q
+                .iter()
+                .zip(&prev)
+                .map(|(a, b)| ((a - b) / action_scale).powi(2))
+                .sum::<f64>();
+            prev = q;
+        }
+        sum / steps as f64 * (seconds / policy_dt)
+    }
+
     /// Root linear velocity of frame `i` in the root's own frame.
     pub fn root_lin_vel_local(&self, i: usize) -> [f64; 3] {
         rotate_inverse(&quat_to_mat(&self.root_quat[i]), &self.root_lin_vel[i])
@@ -344,6 +378,33 @@ impl Clip {
 mod tests {
     use super::*;
     use drdp_sim::math::quat_from_yaw;
+
+    #[test]
+    fn action_smoothness_of_a_sinusoid() {
+        // One joint q = A sin(2π f t): per step Δq ≈ A 2π f dt cos(·), mean square
+        // (A 2π f dt)² / 2; in action units divide by the scale².
+        let (fps, a, f, dt, scale) = (200.0, 0.3, 1.0, 0.02, 0.25);
+        let n = 2001;
+        let q = (0..n)
+            .map(|i| {
+                let mut v = [0.0; NUM_JOINTS];
+                v[3] = a * (2.0 * std::f64::consts::PI * f * i as f64 / fps).sin();
+                v
+            })
+            .collect();
+        let clip = Clip::new(
+            "s",
+            fps,
+            vec![[0.0; 3]; n],
+            vec![[1.0, 0.0, 0.0, 0.0]; n],
+            q,
+            None,
+        );
+        let expect = (a * 2.0 * std::f64::consts::PI * f * dt / scale).powi(2) / 2.0 * 500.0;
+        let got = clip.action_smoothness(scale, dt, 10.0);
+        assert!((got - expect).abs() / expect < 0.01, "{got} vs {expect}");
+        assert!((clip.joint_pos_at(0.25)[3] - a).abs() < 1e-9);
+    }
 
     #[test]
     fn velocities_from_finite_differences() {
