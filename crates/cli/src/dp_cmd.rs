@@ -173,6 +173,14 @@ fn train(a: TrainArgs) -> Result<()> {
     if let Some(s) = a.steps {
         cfg.steps = s;
     }
+    if let Err(m) = cfg.validate() {
+        anyhow::bail!(
+            "{}: {m}",
+            a.config
+                .as_ref()
+                .map_or("the default config".into(), |p| p.display().to_string())
+        );
+    }
     tch::set_num_threads(a.threads);
     let data = drdp_data::reader::load(
         &a.dataset,

@@ -23,6 +23,10 @@ pub struct TrainConfig {
     pub diffusion_steps: usize,
     pub beta_schedule: BetaSchedule,
     pub clip_sample: bool,
+    /// Normalization limits: 0 = each dimension's min and max (SPEC §6); q > 0 = its q and
+    /// 1 − q quantiles, with the normalized actions (the diffusion targets) clamped to [−1, 1]
+    /// so they stay inside `clip_sample`'s range. See `normalize`.
+    pub normalization_quantile: f64,
     pub batch: i64,
     /// Gradient steps.
     pub steps: u64,
@@ -44,6 +48,7 @@ impl Default for TrainConfig {
             diffusion_steps: 100,
             beta_schedule: BetaSchedule::SquaredcosCapV2,
             clip_sample: true,
+            normalization_quantile: 0.0,
             batch: 256,
             steps: 20_000,
             learning_rate: 1e-4,
@@ -56,6 +61,45 @@ impl Default for TrainConfig {
             ema_max_decay: 0.9999,
             seed: 0,
         }
+    }
+}
+
+impl TrainConfig {
+    /// Range checks, each naming the key and the allowed range.
+    pub fn validate(&self) -> Result<(), String> {
+        let check = |ok: bool, key: &str, want: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(format!("`{key}` must be {want}"))
+            }
+        };
+        check(self.diffusion_steps >= 1, "diffusion_steps", "≥ 1")?;
+        check(self.batch >= 1, "batch", "≥ 1")?;
+        check(self.steps >= 1, "steps", "≥ 1")?;
+        check(self.learning_rate > 0.0, "learning_rate", "> 0")?;
+        check(self.weight_decay >= 0.0, "weight_decay", "≥ 0")?;
+        check((0.0..1.0).contains(&self.beta1), "beta1", "in [0, 1)")?;
+        check((0.0..1.0).contains(&self.beta2), "beta2", "in [0, 1)")?;
+        check(self.grad_clip > 0.0, "grad_clip", "> 0")?;
+        check(
+            (0.0..=1.0).contains(&self.ema_max_decay),
+            "ema_max_decay",
+            "in [0, 1]",
+        )?;
+        check(
+            (0.0..0.5).contains(&self.normalization_quantile),
+            "normalization_quantile",
+            "in [0, 0.5) (0: min–max; e.g. 0.005 for the 0.5 % / 99.5 % quantiles)",
+        )?;
+        check(self.model.n_obs >= 1, "model.n_obs", "≥ 1")?;
+        check(self.model.horizon >= 1, "model.horizon", "≥ 1")?;
+        check(self.model.heads >= 1, "model.heads", "≥ 1")?;
+        check(
+            self.model.d_model % self.model.heads == 0,
+            "model.d_model",
+            "a multiple of model.heads",
+        )
     }
 }
 
@@ -124,14 +168,18 @@ impl Trainer {
         let mut obs = take("observation.state");
         let mut act = take("action");
         let mut cmd = take("observation.command");
+        let q = cfg.normalization_quantile;
         let norms = Normalizers {
-            obs: MinMax::fit(&obs, od),
-            action: MinMax::fit(&act, ad),
-            command: MinMax::fit(&cmd, 3),
+            obs: MinMax::fit_quantile(&obs, od, q),
+            action: MinMax::fit_quantile(&act, ad, q),
+            command: MinMax::fit_quantile(&cmd, 3, q),
         };
         norms.obs.normalize(&mut obs);
         norms.action.normalize(&mut act);
         norms.command.normalize(&mut cmd);
+        if q > 0.0 {
+            act.iter_mut().for_each(|a| *a = a.clamp(-1.0, 1.0));
+        }
         Ok(Trainer {
             sched: Schedule::new(cfg.beta_schedule, cfg.diffusion_steps),
             cfg,
