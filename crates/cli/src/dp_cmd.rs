@@ -92,6 +92,9 @@ pub struct EvalArgs {
     /// Actions executed per plan (receding horizon; the paper: 1).
     #[arg(long, default_value_t = 1)]
     n_action: usize,
+    /// DDIM step spacing, leading or trailing (default: what the checkpoint was trained with).
+    #[arg(long)]
+    ddim_spacing: Option<String>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     #[arg(long, default_value_t = 2)]
@@ -320,6 +323,13 @@ fn eval(a: EvalArgs) -> Result<()> {
     tch::set_num_threads(1);
     let mut policy =
         drdp_diffusion::policy::DpPolicy::load(&a.checkpoint, a.ddim_steps, a.n_action, a.seed)?;
+    if let Some(sp) = &a.ddim_spacing {
+        policy.meta.train.ddim_spacing = match sp.as_str() {
+            "leading" => drdp_diffusion::schedule::Spacing::Leading,
+            "trailing" => drdp_diffusion::schedule::Spacing::Trailing,
+            other => anyhow::bail!("--ddim-spacing {other}: use leading or trailing"),
+        };
+    }
     let r = drdp_eval::evaluate(
         &mut policy,
         target,
@@ -410,9 +420,15 @@ fn bench(a: BenchArgs) -> Result<()> {
     tch::set_num_threads(1);
     let obs = Tensor::randn([1, cfg.n_obs, cfg.obs_dim], opts);
     let cmd = Tensor::randn([1, cfg.cmd_dim], opts);
+    let sampler = drdp_diffusion::policy::Sampler {
+        ddim_steps: a.ddim_steps,
+        clip: true,
+        prediction: Default::default(),
+        spacing: Default::default(),
+    };
     let sample = || {
         let x = Tensor::randn([1, cfg.horizon, cfg.act_dim], opts);
-        drdp_diffusion::policy::ddim_sample(&model, &sched, x, &obs, &cmd, a.ddim_steps, true)
+        drdp_diffusion::policy::ddim_sample(&model, &sched, x, &obs, &cmd, &sampler)
     };
     for _ in 0..3 {
         let _ = sample();
@@ -432,23 +448,15 @@ fn bench(a: BenchArgs) -> Result<()> {
     let bf = Kind::BFloat16;
     let (obs16, cmd16) = (obs.to_kind(bf), cmd.to_kind(bf));
     let x0 = Tensor::randn([1, cfg.horizon, cfg.act_dim], opts);
-    let ref32 = drdp_diffusion::policy::ddim_sample(
-        &model,
-        &sched,
-        x0.copy(),
-        &obs,
-        &cmd,
-        a.ddim_steps,
-        true,
-    );
+    let ref32 =
+        drdp_diffusion::policy::ddim_sample(&model, &sched, x0.copy(), &obs, &cmd, &sampler);
     let got16 = drdp_diffusion::policy::ddim_sample(
         &model16,
         &sched,
         x0.to_kind(bf),
         &obs16,
         &cmd16,
-        a.ddim_steps,
-        true,
+        &sampler,
     );
     let bf16_err = (got16.to_kind(Kind::Float) - &ref32)
         .abs()
@@ -456,7 +464,7 @@ fn bench(a: BenchArgs) -> Result<()> {
         .double_value(&[]);
     let sample16 = || {
         let x = Tensor::randn([1, cfg.horizon, cfg.act_dim], opts).to_kind(bf);
-        drdp_diffusion::policy::ddim_sample(&model16, &sched, x, &obs16, &cmd16, a.ddim_steps, true)
+        drdp_diffusion::policy::ddim_sample(&model16, &sched, x, &obs16, &cmd16, &sampler)
     };
     for _ in 0..3 {
         let _ = sample16();
@@ -491,7 +499,7 @@ fn bench(a: BenchArgs) -> Result<()> {
     let params: i64 = vs.variables().values().map(|t| t.numel() as i64).sum();
     let out = json!({
         "action_latency_ms": latency_ms, "action_latency_bf16_ms": latency_bf16_ms, "bf16_max_abs_error": bf16_err, "ddim_steps": a.ddim_steps, "train_samples_per_s": train_samples_per_s,
-        "batch": b, "parameters": params, "note": "naive sampler: memory re-encoded every step, no K/V cache, fp32",
+        "batch": b, "parameters": params, "note": "fp32; observation and command tokens encoded once per action, their cross-attention keys/values cached across denoising steps",
     });
     if a.json {
         println!("{out}");

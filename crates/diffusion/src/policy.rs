@@ -3,7 +3,7 @@
 //! replans (receding horizon, SPEC §6). Checkpoints: `model.safetensors` (EMA weights,
 //! PyTorch-style names) + `config.json` (training config and normalizers).
 use crate::model::Denoiser;
-use crate::schedule::{ddim_step, Schedule};
+use crate::schedule::{ddim_step_from_x0, eps_from_x0, predict_x0, Prediction, Schedule, Spacing};
 use crate::trainer::{Normalizers, TrainConfig, Trainer};
 use drdp_sim::{BatchPolicy, ACTION_DIM, OBS_DIM};
 use rand::SeedableRng;
@@ -126,8 +126,7 @@ impl DpPolicy {
             x,
             obs,
             cmd,
-            self.ddim_steps,
-            self.meta.train.clip_sample,
+            &Sampler::for_model(&self.meta.train, self.ddim_steps),
         )
     }
 }
@@ -201,32 +200,52 @@ impl BatchPolicy for DpPolicy {
     }
 }
 
-/// Deterministic DDIM (η = 0) from the noise `x` through `ddim_steps` steps.
+/// How `ddim_sample` runs: steps, clipping of x̂₀, what the model predicts, step spacing.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sampler {
+    pub ddim_steps: usize,
+    pub clip: bool,
+    pub prediction: Prediction,
+    pub spacing: Spacing,
+}
+
+impl Sampler {
+    /// `ddim_steps` steps with the prediction, spacing and clipping the model was trained for.
+    pub fn for_model(train: &TrainConfig, ddim_steps: usize) -> Sampler {
+        Sampler {
+            ddim_steps,
+            clip: train.clip_sample,
+            prediction: train.prediction,
+            spacing: train.ddim_spacing,
+        }
+    }
+}
+
+/// Deterministic DDIM (η = 0) from the noise `x` through `s.ddim_steps` steps.
 pub fn ddim_sample(
     model: &Denoiser,
     sched: &Schedule,
     mut x: Tensor,
     obs: &Tensor,
     cmd: &Tensor,
-    ddim_steps: usize,
-    clip: bool,
+    s: &Sampler,
 ) -> Tensor {
     let b = x.size()[0];
-    let steps = sched.ddim_timesteps(ddim_steps);
+    let steps = sched.ddim_timesteps_spaced(s.ddim_steps, s.spacing);
     tch::no_grad(|| {
+        let ctx = model.context(obs, cmd);
         for (i, &t) in steps.iter().enumerate() {
-            let tt = Tensor::full([b], t as i64, (Kind::Int64, Device::Cpu));
-            let eps = model.forward(&x, &tt, obs, cmd, false);
-            x = ddim_step(
-                sched,
-                &x,
-                &eps,
-                t,
-                steps.get(i + 1).copied(),
-                0.0,
-                None,
-                clip,
-            );
+            let tt = Tensor::full([b], t as i64, (Kind::Int64, x.device()));
+            let out = model.forward_cached(&x, &tt, &ctx);
+            let (x0, eps) = match s.prediction {
+                Prediction::Epsilon => (predict_x0(sched, &x, &out, t, s.clip), out),
+                Prediction::Sample => {
+                    let x0 = if s.clip { out.clamp(-1.0, 1.0) } else { out };
+                    let eps = eps_from_x0(sched, &x, &x0, t);
+                    (x0, eps)
+                }
+            };
+            x = ddim_step_from_x0(sched, &x0, &eps, t, steps.get(i + 1).copied(), 0.0, None);
         }
     });
     x

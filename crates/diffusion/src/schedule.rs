@@ -1,5 +1,6 @@
 //! DDPM noise schedules and the two samplers' update rules (DDPM ancestral, DDIM with η), as
-//! in diffusers' DDPMScheduler / DDIMScheduler with epsilon prediction and `clip_sample`.
+//! in diffusers' DDPMScheduler / DDIMScheduler with epsilon (or sample) prediction and
+//! `clip_sample`.
 //! Coefficients are computed in f64 from the schedule; updates are pure tensor functions.
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
@@ -11,6 +12,30 @@ pub enum BetaSchedule {
     SquaredcosCapV2,
     /// Linear betas from 1e−4 to 0.02 (Ho et al.).
     Linear,
+}
+
+/// What the denoiser predicts (diffusers `prediction_type`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Prediction {
+    /// The added noise ε (SPEC §6, DDPM).
+    #[default]
+    Epsilon,
+    /// The clean sample x₀ directly. x̂₀ = (x_t − √(1−ᾱ) ε̂) / √ᾱ divides by √ᾱ_T ≈ 0 at the
+    /// noisiest step, so an ε-model cannot sample in one step; an x₀-model can.
+    Sample,
+}
+
+/// Which training steps a k-step DDIM run visits (diffusers `timestep_spacing`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Spacing {
+    /// i·(N/k) for i = k−1 … 0 (diffusers' default): k = 1 visits only t = 0 and never
+    /// starts from the noise level the sample actually has.
+    #[default]
+    Leading,
+    /// N − i·N/k − 1 for i = 0 … k−1: always starts at t = N − 1 (Lin et al. 2024).
+    Trailing,
 }
 
 impl BetaSchedule {
@@ -73,10 +98,25 @@ impl Schedule {
 
     /// DDIM timesteps ("leading" spacing): k steps from the noisiest, e.g. 100/10 → 90, 80, …, 0.
     pub fn ddim_timesteps(&self, k: usize) -> Vec<usize> {
+        self.ddim_timesteps_spaced(k, Spacing::Leading)
+    }
+
+    /// The k training steps a DDIM run visits, noisiest first.
+    pub fn ddim_timesteps_spaced(&self, k: usize, spacing: Spacing) -> Vec<usize> {
         let n = self.train_steps();
         let k = k.clamp(1, n);
-        let ratio = n / k;
-        (0..k).rev().map(|i| i * ratio).collect()
+        match spacing {
+            Spacing::Leading => {
+                let ratio = n / k;
+                (0..k).rev().map(|i| i * ratio).collect()
+            }
+            Spacing::Trailing => {
+                let ratio = n as f64 / k as f64;
+                (0..k)
+                    .map(|i| ((n as f64 - i as f64 * ratio).round() as usize).saturating_sub(1))
+                    .collect()
+            }
+        }
     }
 
     /// q(x_t | x_0) = N(√ᾱ_t x_0, (1 − ᾱ_t) I): the noisy sample for training.
@@ -122,6 +162,13 @@ pub fn predict_x0(sched: &Schedule, x_t: &Tensor, eps: &Tensor, t: usize, clip: 
     }
 }
 
+/// The ε that, with `x_t`, gives `x0` at step t: (x_t − √ᾱ x₀) / √(1 − ᾱ). Turns a sample
+/// prediction into the ε the update rules take.
+pub fn eps_from_x0(sched: &Schedule, x_t: &Tensor, x0: &Tensor, t: usize) -> Tensor {
+    let abar = sched.alphas_cumprod[t];
+    (x_t - x0 * abar.sqrt()) / (1.0 - abar).max(1e-12).sqrt()
+}
+
 /// One DDPM ancestral step t → t−1 ("fixed_small" variance); `noise` ~ N(0, I).
 pub fn ddpm_step(
     sched: &Schedule,
@@ -152,9 +199,22 @@ pub fn ddim_step(
     noise: Option<&Tensor>,
     clip: bool,
 ) -> Tensor {
+    let x0 = predict_x0(sched, x_t, eps, t, clip);
+    ddim_step_from_x0(sched, &x0, eps, t, prev, eta, noise)
+}
+
+/// The DDIM update from a predicted clean sample `x0` and the matching `eps`.
+pub fn ddim_step_from_x0(
+    sched: &Schedule,
+    x0: &Tensor,
+    eps: &Tensor,
+    t: usize,
+    prev: Option<usize>,
+    eta: f64,
+    noise: Option<&Tensor>,
+) -> Tensor {
     let abar = sched.alphas_cumprod[t];
     let abar_prev = prev.map_or(1.0, |p| sched.alphas_cumprod[p]);
-    let x0 = predict_x0(sched, x_t, eps, t, clip);
     let sigma =
         eta * ((1.0 - abar_prev) / (1.0 - abar)).sqrt() * (1.0 - abar / abar_prev).max(0.0).sqrt();
     let dir = eps * (1.0 - abar_prev - sigma * sigma).max(0.0).sqrt();
@@ -171,6 +231,35 @@ mod tests {
 
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() < 1e-9 * (1.0 + b.abs())
+    }
+
+    #[test]
+    fn ddim_spacings() {
+        let s = Schedule::new(BetaSchedule::SquaredcosCapV2, 50);
+        assert_eq!(s.ddim_timesteps_spaced(1, Spacing::Leading), vec![0]);
+        assert_eq!(s.ddim_timesteps_spaced(1, Spacing::Trailing), vec![49]);
+        assert_eq!(s.ddim_timesteps_spaced(2, Spacing::Trailing), vec![49, 24]);
+        assert_eq!(
+            s.ddim_timesteps_spaced(5, Spacing::Leading),
+            vec![40, 30, 20, 10, 0]
+        );
+        assert_eq!(
+            s.ddim_timesteps_spaced(5, Spacing::Trailing),
+            vec![49, 39, 29, 19, 9]
+        );
+    }
+
+    #[test]
+    fn eps_from_x0_inverts_predict_x0() {
+        let s = Schedule::new(BetaSchedule::SquaredcosCapV2, 50);
+        let x0 = Tensor::from_slice(&[0.3f32, -0.7, 0.9]);
+        let xt = Tensor::from_slice(&[1.2f32, -0.4, 0.1]);
+        for t in [0usize, 20, 45] {
+            let eps = eps_from_x0(&s, &xt, &x0, t);
+            let back = predict_x0(&s, &xt, &eps, t, false);
+            let err = (back - &x0).abs().max().double_value(&[]);
+            assert!(err < 1e-4, "t {t}: {err}");
+        }
     }
 
     #[test]

@@ -5,7 +5,7 @@ use crate::ema::Ema;
 use crate::lr::cosine_with_warmup;
 use crate::model::{Denoiser, ModelConfig};
 use crate::normalize::MinMax;
-use crate::schedule::{BetaSchedule, Schedule};
+use crate::schedule::{BetaSchedule, Prediction, Schedule, Spacing};
 use drdp_data::reader::{Dataset, WindowSampler};
 use drdp_nn::Adam;
 use rand::{Rng, SeedableRng};
@@ -23,6 +23,11 @@ pub struct TrainConfig {
     pub diffusion_steps: usize,
     pub beta_schedule: BetaSchedule,
     pub clip_sample: bool,
+    /// What the denoiser predicts: `epsilon` (SPEC §6) or `sample` (x₀; needed for 1-step DDIM).
+    pub prediction: Prediction,
+    /// DDIM step spacing at inference: `leading` (diffusers' default) or `trailing` (starts
+    /// at the noisiest step whatever the step count).
+    pub ddim_spacing: Spacing,
     /// Normalization limits: 0 = each dimension's min and max (SPEC §6); q > 0 = its q and
     /// 1 − q quantiles, with the normalized actions (the diffusion targets) clamped to [−1, 1]
     /// so they stay inside `clip_sample`'s range. See `normalize`.
@@ -48,6 +53,8 @@ impl Default for TrainConfig {
             diffusion_steps: 100,
             beta_schedule: BetaSchedule::SquaredcosCapV2,
             clip_sample: true,
+            prediction: Prediction::Epsilon,
+            ddim_spacing: Spacing::Leading,
             normalization_quantile: 0.0,
             batch: 256,
             steps: 20_000,
@@ -249,7 +256,11 @@ impl Trainer {
         let tt = Tensor::from_slice(&t.iter().map(|&v| v as i64).collect::<Vec<_>>())
             .to_device(self.device);
         let pred = self.model.forward(&xt, &tt, &obs, &cmd, true);
-        let loss = (pred - noise).square().mean(Kind::Float);
+        let target = match self.cfg.prediction {
+            Prediction::Epsilon => noise,
+            Prediction::Sample => x0,
+        };
+        let loss = (pred - target).square().mean(Kind::Float);
         let lr = cosine_with_warmup(
             self.step,
             self.cfg.warmup_steps,

@@ -52,7 +52,13 @@ fn samples_reproduce_both_modes() {
     let obs = Tensor::randn([n, 2, 4], (Kind::Float, Device::Cpu));
     let cmd = Tensor::zeros([n, 3], (Kind::Float, Device::Cpu));
     let noise = Tensor::randn([n, 4, 2], (Kind::Float, Device::Cpu));
-    let x = drdp_diffusion::policy::ddim_sample(&model, &sched, noise, &obs, &cmd, 10, true);
+    let sampler = drdp_diffusion::policy::Sampler {
+        ddim_steps: 10,
+        clip: true,
+        prediction: Default::default(),
+        spacing: Default::default(),
+    };
+    let x = drdp_diffusion::policy::ddim_sample(&model, &sched, noise, &obs, &cmd, &sampler);
     let m: Vec<f32> = Vec::try_from(&x.mean_dim(&[1i64, 2][..], false, Kind::Float)).unwrap();
     let pos = m.iter().filter(|&&v| (v - 0.6).abs() < 0.2).count() as f64 / n as f64;
     let neg = m.iter().filter(|&&v| (v + 0.6).abs() < 0.2).count() as f64 / n as f64;
