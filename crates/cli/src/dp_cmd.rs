@@ -499,7 +499,7 @@ fn bench(a: BenchArgs) -> Result<()> {
     let params: i64 = vs.variables().values().map(|t| t.numel() as i64).sum();
     let out = json!({
         "action_latency_ms": latency_ms, "action_latency_bf16_ms": latency_bf16_ms, "bf16_max_abs_error": bf16_err, "ddim_steps": a.ddim_steps, "train_samples_per_s": train_samples_per_s,
-        "batch": b, "parameters": params, "note": "fp32; observation and command tokens encoded once per action, their cross-attention keys/values cached across denoising steps",
+        "batch": b, "parameters": params, "note": "fp32; batch 1; DDIM with x0 prediction samples well in 1 step (see BENCHMARKS.md)",
     });
     if a.json {
         println!("{out}");

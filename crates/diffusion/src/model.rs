@@ -62,29 +62,25 @@ impl Attention {
             heads,
         }
     }
-    /// `[B, L, d]` → `[B, heads, L, d / heads]`.
-    fn split(&self, t: Tensor) -> Tensor {
-        let (b, l, d) = t.size3().expect("[B, L, d]");
-        t.view([b, l, self.heads, d / self.heads]).transpose(1, 2)
-    }
-    /// Keys and values of `kv` `[B, Lk, d]`, split into heads.
-    fn keys_values(&self, kv: &Tensor) -> (Tensor, Tensor) {
-        (
-            self.split(self.k.forward(kv)),
-            self.split(self.v.forward(kv)),
-        )
-    }
     /// Attention of queries from `x` `[B, Lq, d]` over keys/values from `kv` `[B, Lk, d]`.
     fn forward(&self, x: &Tensor, kv: &Tensor) -> Tensor {
-        let (k, v) = self.keys_values(kv);
-        self.attend(x, &k, &v)
-    }
-    /// Attention of queries from `x` over keys/values already split into heads.
-    fn attend(&self, x: &Tensor, k: &Tensor, v: &Tensor) -> Tensor {
         let (b, lq, d) = x.size3().expect("[B, L, d]");
-        let q = self.split(self.q.forward(x));
-        let y =
-            Tensor::scaled_dot_product_attention(&q, k, v, None::<Tensor>, 0.0, false, None, false);
+        let lk = kv.size()[1];
+        let dh = d / self.heads;
+        let split = |t: Tensor, l: i64| t.view([b, l, self.heads, dh]).transpose(1, 2);
+        let q = split(self.q.forward(x), lq);
+        let k = split(self.k.forward(kv), lk);
+        let v = split(self.v.forward(kv), lk);
+        let y = Tensor::scaled_dot_product_attention(
+            &q,
+            &k,
+            &v,
+            None::<Tensor>,
+            0.0,
+            false,
+            None,
+            false,
+        );
         self.o
             .forward(&y.transpose(1, 2).contiguous().view([b, lq, d]))
     }
@@ -129,26 +125,6 @@ impl DecoderLayer {
             .forward(&self.ff1.forward(&self.ln3.forward(&x)).gelu("none"));
         &x + f.dropout(self.dropout, train)
     }
-    /// `forward` at inference with the cross-attention keys/values given (see
-    /// `Denoiser::context`).
-    fn forward_cached(&self, x: &Tensor, k: &Tensor, v: &Tensor) -> Tensor {
-        let h = self.ln1.forward(x);
-        let x = x + self.self_attn.forward(&h, &h);
-        let x = &x + self.cross_attn.attend(&self.ln2.forward(&x), k, v);
-        let f = self
-            .ff2
-            .forward(&self.ff1.forward(&self.ln3.forward(&x)).gelu("none"));
-        &x + f
-    }
-}
-
-/// What stays fixed across the denoising steps of one action: the observation and command
-/// memory tokens and, per layer, their cross-attention keys and values. Only the
-/// diffusion-step token changes from step to step, so each step projects one memory token
-/// instead of n_obs + 2.
-pub struct Context {
-    /// Per layer: (keys, values) of the observation and command tokens, `[B, heads, n_obs + 1, dh]`.
-    kv: Vec<(Tensor, Tensor)>,
 }
 
 fn mlp2(p: nn::Path, input: i64, d: i64) -> nn::Sequential {
@@ -216,55 +192,13 @@ impl Denoiser {
 
     /// Memory tokens `[B, n_obs + 2, d]`: the observation steps, the command, the step.
     pub fn memory(&self, obs: &Tensor, cmd: &Tensor, t: &Tensor) -> Tensor {
-        Tensor::cat(
-            &[
-                self.condition_tokens(obs, cmd),
-                self.time_token(t, obs.kind()),
-            ],
-            1,
-        )
-    }
-
-    /// The observation and command tokens `[B, n_obs + 1, d]`, positions added.
-    fn condition_tokens(&self, obs: &Tensor, cmd: &Tensor) -> Tensor {
         let obs_tokens = self.obs_encoder.forward(obs);
         let cmd_token = self.cmd_encoder.forward(cmd).unsqueeze(1);
-        let n = self.cfg.n_obs + 1;
-        Tensor::cat(&[obs_tokens, cmd_token], 1) + self.memory_pos.narrow(1, 0, n)
-    }
-
-    /// The diffusion-step token `[B, 1, d]`, position added.
-    fn time_token(&self, t: &Tensor, kind: Kind) -> Tensor {
-        self.time_mlp
-            .forward(&sinusoidal_embedding(t, self.cfg.d_model).to_kind(kind))
-            .unsqueeze(1)
-            + self.memory_pos.narrow(1, self.cfg.n_obs + 1, 1)
-    }
-
-    /// Precomputes what `forward_cached` reuses across the denoising steps of one sample.
-    pub fn context(&self, obs: &Tensor, cmd: &Tensor) -> Context {
-        let tokens = self.condition_tokens(obs, cmd);
-        Context {
-            kv: self
-                .layers
-                .iter()
-                .map(|l| l.cross_attn.keys_values(&tokens))
-                .collect(),
-        }
-    }
-
-    /// `forward` at inference (no dropout) from a `context` of the same observation and
-    /// command: the same numbers, with the memory's fixed part encoded and projected once.
-    pub fn forward_cached(&self, noisy: &Tensor, t: &Tensor, ctx: &Context) -> Tensor {
-        let time = self.time_token(t, noisy.kind());
-        let mut x = self.action_in.forward(noisy) + &self.action_pos;
-        for (layer, (k0, v0)) in self.layers.iter().zip(&ctx.kv) {
-            let (kt, vt) = layer.cross_attn.keys_values(&time);
-            let k = Tensor::cat(&[k0, &kt], 2);
-            let v = Tensor::cat(&[v0, &vt], 2);
-            x = layer.forward_cached(&x, &k, &v);
-        }
-        self.head.forward(&self.ln_f.forward(&x))
+        let time_token = self
+            .time_mlp
+            .forward(&sinusoidal_embedding(t, self.cfg.d_model).to_kind(obs.kind()))
+            .unsqueeze(1);
+        Tensor::cat(&[obs_tokens, cmd_token, time_token], 1) + &self.memory_pos
     }
 
     /// Predicted noise `[B, H, A]` for noisy actions `[B, H, A]` at steps `t` `[B]`, given the
@@ -283,39 +217,5 @@ impl Denoiser {
             x = layer.forward(&x, &memory, train);
         }
         self.head.forward(&self.ln_f.forward(&x))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use tch::Device;
-
-    #[test]
-    fn cached_forward_equals_forward() {
-        tch::manual_seed(3);
-        let cfg = ModelConfig {
-            d_model: 32,
-            heads: 4,
-            layers: 2,
-            ff_dim: 64,
-            n_obs: 3,
-            horizon: 5,
-            ..ModelConfig::default()
-        };
-        let vs = nn::VarStore::new(Device::Cpu);
-        let m = Denoiser::new(&vs.root(), &cfg);
-        let opts = (Kind::Float, Device::Cpu);
-        let obs = Tensor::randn([2, 3, cfg.obs_dim], opts);
-        let cmd = Tensor::randn([2, cfg.cmd_dim], opts);
-        let x = Tensor::randn([2, 5, cfg.act_dim], opts);
-        let ctx = m.context(&obs, &cmd);
-        for t in [0i64, 7, 42] {
-            let tt = Tensor::full([2], t, (Kind::Int64, Device::Cpu));
-            let a = m.forward(&x, &tt, &obs, &cmd, false);
-            let b = m.forward_cached(&x, &tt, &ctx);
-            let err = (a - b).abs().max().double_value(&[]);
-            assert!(err < 1e-5, "step {t}: max difference {err}");
-        }
     }
 }

@@ -233,10 +233,12 @@ pub fn ddim_sample(
     let b = x.size()[0];
     let steps = sched.ddim_timesteps_spaced(s.ddim_steps, s.spacing);
     tch::no_grad(|| {
-        let ctx = model.context(obs, cmd);
+        // The memory (observation, command, step tokens) is re-encoded at every step: caching
+        // the constant tokens' cross-attention keys/values measured no faster (8 of ~190 MFLOP
+        // per step at the paper size, and the concatenations cost what they save).
         for (i, &t) in steps.iter().enumerate() {
             let tt = Tensor::full([b], t as i64, (Kind::Int64, x.device()));
-            let out = model.forward_cached(&x, &tt, &ctx);
+            let out = model.forward(&x, &tt, obs, cmd, false);
             let (x0, eps) = match s.prediction {
                 Prediction::Epsilon => (predict_x0(sched, &x, &out, t, s.clip), out),
                 Prediction::Sample => {
@@ -249,4 +251,49 @@ pub fn ddim_sample(
         }
     });
     x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::ModelConfig;
+
+    /// One trailing DDIM step of an x₀-model returns its clipped prediction at t = N − 1;
+    /// one leading step of it would be taken at t = 0.
+    #[test]
+    fn one_step_sample_prediction_returns_the_clipped_model_output() {
+        tch::manual_seed(5);
+        let cfg = ModelConfig {
+            d_model: 16,
+            heads: 2,
+            layers: 1,
+            ff_dim: 32,
+            n_obs: 2,
+            horizon: 3,
+            ..ModelConfig::default()
+        };
+        let vs = nn::VarStore::new(Device::Cpu);
+        let model = Denoiser::new(&vs.root(), &cfg);
+        let sched = Schedule::new(crate::schedule::BetaSchedule::SquaredcosCapV2, 50);
+        let opts = (Kind::Float, Device::Cpu);
+        let obs = Tensor::randn([2, 2, cfg.obs_dim], opts);
+        let cmd = Tensor::randn([2, cfg.cmd_dim], opts);
+        // Large inputs, so that clipping is exercised.
+        let x = Tensor::randn([2, 3, cfg.act_dim], opts) * 5.0;
+        for (spacing, t) in [(Spacing::Trailing, 49), (Spacing::Leading, 0)] {
+            let s = Sampler {
+                ddim_steps: 1,
+                clip: true,
+                prediction: Prediction::Sample,
+                spacing,
+            };
+            let got = ddim_sample(&model, &sched, x.copy(), &obs, &cmd, &s);
+            let want = tch::no_grad(|| {
+                let tt = Tensor::full([2], t, (Kind::Int64, Device::Cpu));
+                model.forward(&x, &tt, &obs, &cmd, false).clamp(-1.0, 1.0)
+            });
+            let err = (got - want).abs().max().double_value(&[]);
+            assert!(err < 1e-4, "{spacing:?}: {err}");
+        }
+    }
 }
