@@ -78,17 +78,25 @@ impl StatsAccumulator {
             .map(|(s, m)| (s / n - m * m).max(0.0).sqrt())
             .collect();
         let rows = self.kept.len() / self.dim.max(1);
-        let mut quantiles = std::collections::BTreeMap::new();
-        for (name, q) in QUANTILES {
-            let mut v = Vec::with_capacity(self.dim);
-            for d in 0..self.dim {
-                let mut col: Vec<f32> = (0..rows).map(|r| self.kept[r * self.dim + d]).collect();
-                col.sort_by(|a, b| a.total_cmp(b));
-                let at = ((rows.saturating_sub(1)) as f64 * q).round() as usize;
-                v.push(col.get(at).copied().unwrap_or(0.0) as f64);
+        // One sort per dimension serves all five quantiles (values are totally ordered, so an
+        // unstable sort gives the same numbers as a stable one).
+        let mut per_q = vec![Vec::with_capacity(self.dim); QUANTILES.len()];
+        let mut col = vec![0.0f32; rows];
+        for d in 0..self.dim {
+            for (r, c) in col.iter_mut().enumerate() {
+                *c = self.kept[r * self.dim + d];
             }
-            quantiles.insert(name.to_string(), v);
+            col.sort_unstable_by(f32::total_cmp);
+            for ((_, q), out) in QUANTILES.iter().zip(per_q.iter_mut()) {
+                let at = ((rows.saturating_sub(1)) as f64 * q).round() as usize;
+                out.push(col.get(at).copied().unwrap_or(0.0) as f64);
+            }
         }
+        let quantiles: std::collections::BTreeMap<String, Vec<f64>> = QUANTILES
+            .iter()
+            .zip(per_q)
+            .map(|((name, _), v)| (name.to_string(), v))
+            .collect();
         let empty = self.n == 0;
         FeatureStats {
             min: if empty {
