@@ -6,7 +6,9 @@ in plain PyTorch, timed the same way, so the two can be compared on one machine.
   train_samples_per_s AdamW steps at batch 256 with 2 threads
 
 Usage: python3 bench/dp_pytorch.py [--ddim-steps 10] [--batch 256] [--json]
-Needs an importable torch (e.g. `pip install torch --index-url https://download.pytorch.org/whl/cpu`).
+Needs an importable torch: `python3 -m venv V && V/bin/pip install torch==2.15.0 numpy` (PyPI's CUDA
+build runs on the CPU once its nvidia-* wheels are installed), or a CPU wheel from
+https://download.pytorch.org/whl/cpu.
 """
 import argparse, json, math, time
 import torch
