@@ -478,33 +478,42 @@ fn bench(a: BenchArgs) -> Result<()> {
     tch::set_num_threads(2);
     let mut opt = nn::AdamW::default().build(&vs, 1e-4)?;
     let b = a.batch;
-    let step = |opt: &mut nn::Optimizer| {
-        let obs = Tensor::randn([b, cfg.n_obs, cfg.obs_dim], opts);
-        let cmd = Tensor::randn([b, cfg.cmd_dim], opts);
-        let noise = Tensor::randn([b, cfg.horizon, cfg.act_dim], opts);
-        let x = Tensor::randn([b, cfg.horizon, cfg.act_dim], opts);
-        let t = Tensor::randint(100, [b], (Kind::Int64, Device::Cpu));
-        let loss = (model.forward(&x, &t, &obs, &cmd, true) - noise)
-            .square()
-            .mean(Kind::Float);
-        opt.backward_step(&loss);
+    let mut model = model;
+    // Training throughput with f32 products, then with the decoder's products in bf16
+    // (`bf16_matmul`, the AMX path), same model and optimizer.
+    let throughput = |model: &Denoiser, opt: &mut nn::Optimizer| {
+        let step = |opt: &mut nn::Optimizer| {
+            let obs = Tensor::randn([b, cfg.n_obs, cfg.obs_dim], opts);
+            let cmd = Tensor::randn([b, cfg.cmd_dim], opts);
+            let noise = Tensor::randn([b, cfg.horizon, cfg.act_dim], opts);
+            let x = Tensor::randn([b, cfg.horizon, cfg.act_dim], opts);
+            let t = Tensor::randint(100, [b], (Kind::Int64, Device::Cpu));
+            let loss = (model.forward(&x, &t, &obs, &cmd, true) - noise)
+                .square()
+                .mean(Kind::Float);
+            opt.backward_step(&loss);
+        };
+        step(opt);
+        let n = 5;
+        let t0 = Instant::now();
+        for _ in 0..n {
+            step(opt);
+        }
+        (n as f64 * b as f64) / t0.elapsed().as_secs_f64()
     };
-    step(&mut opt);
-    let n = 5;
-    let t0 = Instant::now();
-    for _ in 0..n {
-        step(&mut opt);
-    }
-    let train_samples_per_s = (n as f64 * b as f64) / t0.elapsed().as_secs_f64();
+    let train_samples_per_s = throughput(&model, &mut opt);
+    model.bf16_matmul = true;
+    let train_bf16_samples_per_s = throughput(&model, &mut opt);
     let params: i64 = vs.variables().values().map(|t| t.numel() as i64).sum();
     let out = json!({
         "action_latency_ms": latency_ms, "action_latency_bf16_ms": latency_bf16_ms, "bf16_max_abs_error": bf16_err, "ddim_steps": a.ddim_steps, "train_samples_per_s": train_samples_per_s,
+        "train_samples_per_s_bf16_matmul": train_bf16_samples_per_s,
         "batch": b, "parameters": params, "note": "fp32; batch 1; DDIM with x0 prediction samples well in 1 step (see BENCHMARKS.md)",
     });
     if a.json {
         println!("{out}");
     } else {
-        println!("action latency {latency_ms:.2} ms fp32, {latency_bf16_ms:.2} ms bf16 (max error {bf16_err:.3}) (DDIM-{}, batch 1, 1 thread); training {train_samples_per_s:.0} samples/s (batch {b}); {params} parameters", a.ddim_steps);
+        println!("action latency {latency_ms:.2} ms fp32, {latency_bf16_ms:.2} ms bf16 (max error {bf16_err:.3}) (DDIM-{}, batch 1, 1 thread); training {train_samples_per_s:.0} samples/s f32, {train_bf16_samples_per_s:.0} with bf16 products (batch {b}); {params} parameters", a.ddim_steps);
     }
     Ok(())
 }

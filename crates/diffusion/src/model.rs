@@ -43,6 +43,21 @@ impl Default for ModelConfig {
     }
 }
 
+/// `l(x)`, with the matrix product in bf16 when `bf16` (inputs, weights and bias cast down, the
+/// result cast back to f32: autocast by hand, as tch has no CPU autocast). On CPUs with AMX
+/// tiles oneDNN runs bf16 products ~10× faster than f32 ones (accumulating in f32); the f32
+/// weights stay the optimizer's master copy, gradients flow back through the casts.
+fn lin(l: &nn::Linear, x: &Tensor, bf16: bool) -> Tensor {
+    if bf16 && x.kind() == Kind::Float {
+        let b = Kind::BFloat16;
+        x.to_kind(b)
+            .linear(&l.ws.to_kind(b), l.bs.as_ref().map(|t| t.to_kind(b)))
+            .to_kind(Kind::Float)
+    } else {
+        l.forward(x)
+    }
+}
+
 struct Attention {
     q: nn::Linear,
     k: nn::Linear,
@@ -63,14 +78,14 @@ impl Attention {
         }
     }
     /// Attention of queries from `x` `[B, Lq, d]` over keys/values from `kv` `[B, Lk, d]`.
-    fn forward(&self, x: &Tensor, kv: &Tensor) -> Tensor {
+    fn forward(&self, x: &Tensor, kv: &Tensor, bf16: bool) -> Tensor {
         let (b, lq, d) = x.size3().expect("[B, L, d]");
         let lk = kv.size()[1];
         let dh = d / self.heads;
         let split = |t: Tensor, l: i64| t.view([b, l, self.heads, dh]).transpose(1, 2);
-        let q = split(self.q.forward(x), lq);
-        let k = split(self.k.forward(kv), lk);
-        let v = split(self.v.forward(kv), lk);
+        let q = split(lin(&self.q, x, bf16), lq);
+        let k = split(lin(&self.k, kv, bf16), lk);
+        let v = split(lin(&self.v, kv, bf16), lk);
         let y = Tensor::scaled_dot_product_attention(
             &q,
             &k,
@@ -81,8 +96,11 @@ impl Attention {
             None,
             false,
         );
-        self.o
-            .forward(&y.transpose(1, 2).contiguous().view([b, lq, d]))
+        lin(
+            &self.o,
+            &y.transpose(1, 2).contiguous().view([b, lq, d]),
+            bf16,
+        )
     }
 }
 
@@ -112,17 +130,22 @@ impl DecoderLayer {
         }
     }
     /// Pre-norm: x + SA(LN x), + CA(LN x, memory), + FF(LN x).
-    fn forward(&self, x: &Tensor, memory: &Tensor, train: bool) -> Tensor {
+    fn forward(&self, x: &Tensor, memory: &Tensor, train: bool, bf16: bool) -> Tensor {
         let h = self.ln1.forward(x);
-        let x = x + self.self_attn.forward(&h, &h).dropout(self.dropout, train);
+        let x = x + self
+            .self_attn
+            .forward(&h, &h, bf16)
+            .dropout(self.dropout, train);
         let x = &x
             + self
                 .cross_attn
-                .forward(&self.ln2.forward(&x), memory)
+                .forward(&self.ln2.forward(&x), memory, bf16)
                 .dropout(self.dropout, train);
-        let f = self
-            .ff2
-            .forward(&self.ff1.forward(&self.ln3.forward(&x)).gelu("none"));
+        let f = lin(
+            &self.ff2,
+            &lin(&self.ff1, &self.ln3.forward(&x), bf16).gelu("none"),
+            bf16,
+        );
         &x + f.dropout(self.dropout, train)
     }
 }
@@ -155,6 +178,9 @@ pub struct Denoiser {
     layers: Vec<DecoderLayer>,
     ln_f: nn::LayerNorm,
     head: nn::Linear,
+    /// Decoder matrix products in bf16 (`lin`); off by default. A run-time switch, not part
+    /// of the checkpoint.
+    pub bf16_matmul: bool,
 }
 
 impl Denoiser {
@@ -186,6 +212,7 @@ impl Denoiser {
                 .collect(),
             ln_f: nn::layer_norm(p / "ln_f", vec![d], Default::default()),
             head: nn::linear(p / "head", d, cfg.act_dim, Default::default()),
+            bf16_matmul: false,
             cfg: cfg.clone(),
         }
     }
@@ -214,8 +241,49 @@ impl Denoiser {
         let memory = self.memory(obs, cmd, t);
         let mut x = self.action_in.forward(noisy) + &self.action_pos;
         for layer in &self.layers {
-            x = layer.forward(&x, &memory, train);
+            x = layer.forward(&x, &memory, train, self.bf16_matmul);
         }
         self.head.forward(&self.ln_f.forward(&x))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::Device;
+
+    /// The bf16 products give the f32 forward to bf16 precision, and gradients still reach
+    /// the f32 weights.
+    #[test]
+    fn bf16_matmul_forward_is_close_and_trains_f32_weights() {
+        tch::manual_seed(7);
+        let cfg = ModelConfig {
+            d_model: 32,
+            heads: 4,
+            layers: 2,
+            ff_dim: 64,
+            n_obs: 2,
+            horizon: 4,
+            ..ModelConfig::default()
+        };
+        let vs = nn::VarStore::new(Device::Cpu);
+        let mut m = Denoiser::new(&vs.root(), &cfg);
+        let opts = (Kind::Float, Device::Cpu);
+        let obs = Tensor::randn([3, 2, cfg.obs_dim], opts);
+        let cmd = Tensor::randn([3, cfg.cmd_dim], opts);
+        let x = Tensor::randn([3, 4, cfg.act_dim], opts);
+        let t = Tensor::from_slice(&[0i64, 10, 40]);
+        let f32_out = m.forward(&x, &t, &obs, &cmd, false);
+        m.bf16_matmul = true;
+        let bf_out = m.forward(&x, &t, &obs, &cmd, false);
+        assert_eq!(bf_out.kind(), Kind::Float);
+        let scale = f32_out.abs().max().double_value(&[]);
+        let err = (&bf_out - &f32_out).abs().max().double_value(&[]);
+        assert!(err > 0.0, "the bf16 path was not taken");
+        assert!(err < 0.05 * scale.max(1.0), "error {err} (scale {scale})");
+        bf_out.square().mean(Kind::Float).backward();
+        let w = &vs.variables()["layers.0.ff1.weight"];
+        assert_eq!(w.kind(), Kind::Float);
+        assert!(w.grad().abs().sum(Kind::Float).double_value(&[]) > 0.0);
     }
 }

@@ -32,6 +32,9 @@ pub struct TrainConfig {
     /// 1 − q quantiles, with the normalized actions (the diffusion targets) clamped to [−1, 1]
     /// so they stay inside `clip_sample`'s range. See `normalize`.
     pub normalization_quantile: f64,
+    /// The decoder's matrix products in bf16 during training (f32 master weights; see
+    /// `model::lin`). Off: SPEC's f32 training.
+    pub bf16_matmul: bool,
     pub batch: i64,
     /// Gradient steps.
     pub steps: u64,
@@ -56,6 +59,7 @@ impl Default for TrainConfig {
             prediction: Prediction::Epsilon,
             ddim_spacing: Spacing::Leading,
             normalization_quantile: 0.0,
+            bf16_matmul: false,
             batch: 256,
             steps: 20_000,
             learning_rate: 1e-4,
@@ -162,7 +166,8 @@ impl Trainer {
     ) -> Result<Trainer, tch::TchError> {
         tch::manual_seed(cfg.seed as i64);
         let vs = nn::VarStore::new(device);
-        let model = Denoiser::new(&vs.root(), &cfg.model);
+        let mut model = Denoiser::new(&vs.root(), &cfg.model);
+        model.bf16_matmul = cfg.bf16_matmul;
         let params: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
         let opt = Adam::adamw(params, cfg.beta1, cfg.beta2, cfg.weight_decay);
         let ema = Ema::new(&vs, cfg.ema_power, cfg.ema_max_decay);
