@@ -3,7 +3,7 @@
 in plain PyTorch, timed the same way, so the two can be compared on one machine.
 
   action_latency_ms   one action = DDIM-10 sampling at batch 1, torch.set_num_threads(1)
-  train_samples_per_s AdamW steps at batch 256 with 2 threads
+  train_samples_per_s AdamW steps at batch 256 with 2 threads (and under bf16 autocast)
 
 Usage: python3 bench/dp_pytorch.py [--ddim-steps 10] [--batch 256] [--json]
 Needs an importable torch: `python3 -m venv V && V/bin/pip install torch==2.15.0 numpy` (PyPI's CUDA
@@ -125,17 +125,25 @@ def main():
         loss.backward()
         opt.step()
 
-    step()
-    n = 5
-    t0 = time.perf_counter()
-    for _ in range(n):
+    def throughput():
         step()
-    sps = n * b / (time.perf_counter() - t0)
+        n = 5
+        t0 = time.perf_counter()
+        for _ in range(n):
+            step()
+        return n * b / (time.perf_counter() - t0)
+
+    sps = throughput()
+    # The like-for-like of drdp's `bf16_matmul`: PyTorch's CPU autocast to bf16.
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        sps_bf16 = throughput()
     out = {"action_latency_ms": latency, "ddim_steps": a.ddim_steps, "train_samples_per_s": sps,
+           "train_samples_per_s_bf16_autocast": sps_bf16,
            "batch": b, "parameters": sum(p.numel() for p in model.parameters()), "torch": torch.__version__}
     print(json.dumps(out) if a.json else
           f"PyTorch {torch.__version__}: action latency {latency:.2f} ms (DDIM-{a.ddim_steps}, batch 1, 1 thread); "
-          f"training {sps:.0f} samples/s (batch {b}); {out['parameters']} parameters")
+          f"training {sps:.0f} samples/s f32, {sps_bf16:.0f} with bf16 autocast (batch {b}); "
+          f"{out['parameters']} parameters")
 
 
 if __name__ == "__main__":
