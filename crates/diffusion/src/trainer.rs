@@ -390,3 +390,33 @@ impl Trainer {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn validate_names_the_bad_key() {
+        assert!(TrainConfig::default().validate().is_ok());
+        let bad = TrainConfig {
+            normalization_quantile: 0.7,
+            ..TrainConfig::default()
+        };
+        assert!(bad
+            .validate()
+            .unwrap_err()
+            .contains("normalization_quantile"));
+        let mut bad = TrainConfig::default();
+        bad.model.heads = 3; // 256 is not a multiple of 3
+        assert!(bad.validate().unwrap_err().contains("model.d_model"));
+        let mut bad = TrainConfig::default();
+        bad.model.heads = 0;
+        assert!(bad.validate().unwrap_err().contains("model.heads"));
+        // Old checkpoints' config.json (without the new keys) still parse.
+        let old = r#"{"model":{},"diffusion_steps":50}"#;
+        let c: TrainConfig = serde_json::from_str(old).expect("defaults fill the new keys");
+        assert_eq!(c.prediction, Prediction::Epsilon);
+        assert_eq!(c.ddim_spacing, Spacing::Leading);
+        assert!(!c.bf16_matmul);
+    }
+}
