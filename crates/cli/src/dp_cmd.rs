@@ -324,11 +324,8 @@ fn eval(a: EvalArgs) -> Result<()> {
     let mut policy =
         drdp_diffusion::policy::DpPolicy::load(&a.checkpoint, a.ddim_steps, a.n_action, a.seed)?;
     if let Some(sp) = &a.ddim_spacing {
-        policy.meta.train.ddim_spacing = match sp.as_str() {
-            "leading" => drdp_diffusion::schedule::Spacing::Leading,
-            "trailing" => drdp_diffusion::schedule::Spacing::Trailing,
-            other => anyhow::bail!("--ddim-spacing {other}: use leading or trailing"),
-        };
+        policy.meta.train.ddim_spacing = drdp_diffusion::schedule::Spacing::parse(sp)
+            .ok_or_else(|| anyhow::anyhow!("--ddim-spacing {sp}: use leading or trailing"))?;
     }
     let r = drdp_eval::evaluate(
         &mut policy,

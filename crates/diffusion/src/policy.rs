@@ -3,7 +3,7 @@
 //! replans (receding horizon, SPEC §6). Checkpoints: `model.safetensors` (EMA weights,
 //! PyTorch-style names) + `config.json` (training config and normalizers).
 use crate::model::Denoiser;
-use crate::schedule::{ddim_step_from_x0, eps_from_x0, predict_x0, Prediction, Schedule, Spacing};
+use crate::schedule::{ddim_step_from_x0, x0_and_eps, Prediction, Schedule, Spacing};
 use crate::trainer::{Normalizers, TrainConfig, Trainer};
 use drdp_sim::{BatchPolicy, ACTION_DIM, OBS_DIM};
 use rand::SeedableRng;
@@ -239,14 +239,7 @@ pub fn ddim_sample(
         for (i, &t) in steps.iter().enumerate() {
             let tt = Tensor::full([b], t as i64, (Kind::Int64, x.device()));
             let out = model.forward(&x, &tt, obs, cmd, false);
-            let (x0, eps) = match s.prediction {
-                Prediction::Epsilon => (predict_x0(sched, &x, &out, t, s.clip), out),
-                Prediction::Sample => {
-                    let x0 = if s.clip { out.clamp(-1.0, 1.0) } else { out };
-                    let eps = eps_from_x0(sched, &x, &x0, t);
-                    (x0, eps)
-                }
-            };
+            let (x0, eps) = x0_and_eps(sched, &x, out, t, s.prediction, s.clip);
             x = ddim_step_from_x0(sched, &x0, &eps, t, steps.get(i + 1).copied(), 0.0, None);
         }
     });

@@ -26,6 +26,16 @@ pub enum Prediction {
     Sample,
 }
 
+impl Spacing {
+    pub fn parse(s: &str) -> Option<Spacing> {
+        match s {
+            "leading" => Some(Spacing::Leading),
+            "trailing" => Some(Spacing::Trailing),
+            _ => None,
+        }
+    }
+}
+
 /// Which training steps a k-step DDIM run visits (diffusers `timestep_spacing`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -159,6 +169,26 @@ pub fn predict_x0(sched: &Schedule, x_t: &Tensor, eps: &Tensor, t: usize, clip: 
         x0.clamp(-1.0, 1.0)
     } else {
         x0
+    }
+}
+
+/// (x̂₀, ε̂) from the denoiser's output at step t, whatever it predicts; x̂₀ clipped to
+/// [−1, 1] with `clip`. The update rules take both.
+pub fn x0_and_eps(
+    sched: &Schedule,
+    x_t: &Tensor,
+    out: Tensor,
+    t: usize,
+    prediction: Prediction,
+    clip: bool,
+) -> (Tensor, Tensor) {
+    match prediction {
+        Prediction::Epsilon => (predict_x0(sched, x_t, &out, t, clip), out),
+        Prediction::Sample => {
+            let x0 = if clip { out.clamp(-1.0, 1.0) } else { out };
+            let eps = eps_from_x0(sched, x_t, &x0, t);
+            (x0, eps)
+        }
     }
 }
 
