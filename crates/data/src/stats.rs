@@ -78,18 +78,14 @@ impl StatsAccumulator {
             .map(|(s, m)| (s / n - m * m).max(0.0).sqrt())
             .collect();
         let rows = self.kept.len() / self.dim.max(1);
-        // One sort per dimension serves all five quantiles (values are totally ordered, so an
-        // unstable sort gives the same numbers as a stable one).
         let mut per_q = vec![Vec::with_capacity(self.dim); QUANTILES.len()];
         let mut col = vec![0.0f32; rows];
         for d in 0..self.dim {
             for (r, c) in col.iter_mut().enumerate() {
                 *c = self.kept[r * self.dim + d];
             }
-            col.sort_unstable_by(f32::total_cmp);
-            for ((_, q), out) in QUANTILES.iter().zip(per_q.iter_mut()) {
-                let at = ((rows.saturating_sub(1)) as f64 * q).round() as usize;
-                out.push(col.get(at).copied().unwrap_or(0.0) as f64);
+            for (v, out) in order_statistics(&mut col).into_iter().zip(per_q.iter_mut()) {
+                out.push(v as f64);
             }
         }
         let quantiles: std::collections::BTreeMap<String, Vec<f64>> = QUANTILES
@@ -117,6 +113,32 @@ impl StatsAccumulator {
     }
 }
 
+/// The QUANTILES of `col` as order statistics (element `round((n − 1)·q)` of the sorted
+/// column; 0 for an empty one). Selection instead of a sort: each quantile is found in the
+/// part above the previous one, O(n) in all, the same numbers as sorting (total order).
+fn order_statistics(col: &mut [f32]) -> [f32; QUANTILES.len()] {
+    let mut out = [0.0; QUANTILES.len()];
+    if col.is_empty() {
+        return out;
+    }
+    let last = col.len() - 1;
+    // Elements before `from` are all ≤ every element from `from` on.
+    let mut from = 0;
+    let mut prev: Option<usize> = None;
+    for (o, (_, q)) in out.iter_mut().zip(QUANTILES) {
+        let at = (last as f64 * q).round() as usize;
+        if prev != Some(at) {
+            let (_, v, _) = col[from..].select_nth_unstable_by(at - from, f32::total_cmp);
+            *o = *v;
+            from = at + 1;
+        } else {
+            *o = col[at];
+        }
+        prev = Some(at);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -134,5 +156,21 @@ mod tests {
         assert_eq!(s.quantiles["q50"], vec![50.0, -50.0]);
         assert_eq!(s.quantiles["q10"][0], 10.0);
         assert_eq!(s.count, vec![101]);
+    }
+
+    #[test]
+    fn selection_equals_sorting() {
+        // Shuffled values with ties, lengths from 1 (all quantiles one element) upward.
+        for n in [1usize, 2, 3, 7, 100, 1001] {
+            let mut col: Vec<f32> = (0..n).map(|i| ((i * 7919) % 13) as f32 - 6.5).collect();
+            let mut sorted = col.clone();
+            sorted.sort_by(f32::total_cmp);
+            let want: Vec<f32> = QUANTILES
+                .iter()
+                .map(|(_, q)| sorted[((n - 1) as f64 * q).round() as usize])
+                .collect();
+            assert_eq!(order_statistics(&mut col).to_vec(), want, "n = {n}");
+        }
+        assert_eq!(order_statistics(&mut []), [0.0; 5]);
     }
 }

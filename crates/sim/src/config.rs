@@ -310,6 +310,14 @@ pub struct PhysicsConfig {
     pub solver_iterations: u32,
     /// Line-search iterations of the Newton solver (MuJoCo default 50).
     pub ls_iterations: u32,
+    /// Contacts between the robot's own geoms (Menagerie's H1 has them, minus two
+    /// torso–shoulder pairs). Off, only robot–ground contacts are generated: collection runs
+    /// 1.1–1.3× faster, but the shipped expert (trained with them) tracks worse on the
+    /// randomized target (0.279 vs 0.244 m/s; BENCHMARKS.md), so it stays on.
+    pub self_collisions: bool,
+    /// MuJoCo's implicit joint damping in the Euler integrator (its default). Off saves a
+    /// second mass-matrix factorization per step (measured no faster here).
+    pub euler_damping: bool,
 }
 
 impl Default for PhysicsConfig {
@@ -317,6 +325,8 @@ impl Default for PhysicsConfig {
         PhysicsConfig {
             solver_iterations: 100,
             ls_iterations: 50,
+            self_collisions: true,
+            euler_damping: true,
         }
     }
 }

@@ -156,6 +156,16 @@ fn build(
         opt.timestep = cfg.control.physics_dt_s;
         opt.iterations = cfg.physics.solver_iterations as i32;
         opt.ls_iterations = cfg.physics.ls_iterations as i32;
+        if !cfg.physics.euler_damping {
+            opt.disableflags |= MjtDisableBit::mjDSBL_EULERDAMP as i32;
+        }
+    }
+    if !cfg.physics.self_collisions {
+        // contype 0, conaffinity 1: a robot geom still meets the ground (contype 1) but no
+        // other robot geom; MuJoCo prunes those body pairs before the narrow phase.
+        for body in spec.world_body_mut().body_iter_mut() {
+            no_self_collisions(body);
+        }
     }
 
     // Motors with unit gain and no MuJoCo-side clamp: τ comes from our PD law, clipped by us.
@@ -241,6 +251,18 @@ fn scale_body_tree(body: &mut MjsBody, k: f64) {
     }
     for child in body.body_iter_mut() {
         scale_body_tree(child, k);
+    }
+}
+
+fn no_self_collisions(body: &mut MjsBody) {
+    for geom in body.geom_iter_mut(false) {
+        if geom.contype() != 0 || geom.conaffinity() != 0 {
+            geom.set_contype(0);
+            geom.set_conaffinity(1);
+        }
+    }
+    for child in body.body_iter_mut() {
+        no_self_collisions(child);
     }
 }
 

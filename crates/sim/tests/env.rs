@@ -316,3 +316,38 @@ fn config_errors_name_the_key() {
         .to_string();
     assert!(e.contains("expected 19"), "{e}");
 }
+
+#[test]
+fn self_collisions_off_keeps_ground_contacts_only() {
+    let mut cfg = SimConfig::default();
+    let with = model::build_model(&default_assets_dir(), 1.0, &Ground::Plane, &cfg).unwrap();
+    cfg.physics.self_collisions = false;
+    let without = model::build_model(&default_assets_dir(), 1.0, &Ground::Plane, &cfg).unwrap();
+    let (ct, ca) = (
+        without.model.geom_contype(),
+        without.model.geom_conaffinity(),
+    );
+    let bodies = without.model.geom_bodyid();
+    let mut robot_colliders = 0;
+    for g in 0..ct.len() {
+        let collides_before =
+            with.model.geom_contype()[g] != 0 || with.model.geom_conaffinity()[g] != 0;
+        if bodies[g] == 0 {
+            // The floor is untouched: it still meets every robot geom (contype 1).
+            assert_eq!((ct[g], ca[g]), (1, 1));
+        } else if collides_before {
+            assert_eq!((ct[g], ca[g]), (0, 1), "geom {g}");
+            robot_colliders += 1;
+        } else {
+            assert_eq!((ct[g], ca[g]), (0, 0), "visual geom {g}");
+        }
+    }
+    assert!(robot_colliders > 20, "{robot_colliders} collision geoms");
+    // And the robot still stands on the ground.
+    let s = shared(cfg);
+    let mut env = H1Env::new(s, 0, 0);
+    for _ in 0..100 {
+        assert!(!env.step(&[0.0f32; ACTION_DIM]).terminated);
+    }
+    assert!(env.base_height_above_terrain() > 0.9);
+}
