@@ -21,6 +21,10 @@ pub struct EvalResult {
     #[serde(flatten)]
     pub metrics: Summary,
     pub mean_episode_length_s: f64,
+    /// Mean base velocity (xy, base frame, m/s) over steps and episodes: against the command
+    /// it tells a tracking bias (slow, crabwise) from the stride's oscillation.
+    #[serde(default)]
+    pub mean_velocity_xy: [f64; 2],
 }
 
 impl std::fmt::Display for EvalResult {
@@ -29,7 +33,7 @@ impl std::fmt::Display for EvalResult {
         let m = &self.metrics;
         write!(
             f,
-            "{} on {}: success {:.3} ± {:.3}, tracking {:.3} ± {:.3} m/s, smoothness {:.2} ± {:.2} ({} episodes)",
+            "{} on {}: success {:.3} ± {:.3}, tracking {:.3} ± {:.3} m/s, smoothness {:.2} ± {:.2} ({} episodes; mean velocity ({:.3}, {:.3}) m/s)",
             self.policy,
             self.target.name(),
             m.success_rate,
@@ -38,7 +42,9 @@ impl std::fmt::Display for EvalResult {
             m.tracking_std,
             m.smoothness,
             m.smoothness_std,
-            self.episodes
+            self.episodes,
+            self.mean_velocity_xy[0],
+            self.mean_velocity_xy[1]
         )
     }
 }
@@ -107,6 +113,8 @@ pub fn evaluate_with(
         steps,
         metrics: s,
         mean_episode_length_s: mean_std(&lengths).0,
+        mean_velocity_xy: [0, 1]
+            .map(|i| mean_std(&eps.iter().map(|e| e.mean_velocity()[i]).collect::<Vec<_>>()).0),
     })
 }
 
@@ -133,6 +141,7 @@ mod tests {
         assert_eq!(r.steps, 100);
         // Standing still against a 1 m/s command: tracking error ≈ 1 m/s.
         assert!((r.metrics.tracking - 1.0).abs() < 0.1, "{r:?}");
+        assert!(r.mean_velocity_xy.iter().all(|v| v.abs() < 0.1), "{r:?}");
         assert_eq!(r.metrics.smoothness, 0.0);
         assert!((r.mean_episode_length_s - 2.0).abs() < 1e-9);
     }

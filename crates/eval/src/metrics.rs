@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 pub struct EpisodeMetrics {
     pub steps: u32,
     tracking_sum: f64,
+    velocity_sum: [f64; 2],
     smooth_sum: f64,
     prev_action: Option<Vec<f32>>,
     pub terminated: bool,
@@ -34,6 +35,8 @@ impl EpisodeMetrics {
         let err = ((velocity_xy[0] - command_xy[0]) as f64)
             .hypot((velocity_xy[1] - command_xy[1]) as f64);
         self.tracking_sum += err;
+        self.velocity_sum[0] += velocity_xy[0] as f64;
+        self.velocity_sum[1] += velocity_xy[1] as f64;
         if let Some(prev) = &self.prev_action {
             self.smooth_sum += action
                 .iter()
@@ -61,6 +64,13 @@ impl EpisodeMetrics {
 
     pub fn smoothness(&self) -> f64 {
         self.smooth_sum
+    }
+
+    /// Mean base velocity (xy, base frame): with the command it splits the tracking error
+    /// into a bias (walking slower, or crabwise) and the oscillation within each stride.
+    pub fn mean_velocity(&self) -> [f64; 2] {
+        let n = self.steps.max(1) as f64;
+        [self.velocity_sum[0] / n, self.velocity_sum[1] / n]
     }
 }
 
@@ -166,6 +176,8 @@ mod tests {
             e.record([0.6, 0.8], [0.0, 0.0], &[s, s], false, false);
         }
         assert!((e.tracking() - 1.0).abs() < 1e-6);
+        assert!((e.mean_velocity()[0] - 0.6).abs() < 1e-6);
+        assert!((e.mean_velocity()[1] - 0.8).abs() < 1e-6);
         assert!((e.smoothness() - 32.0).abs() < 1e-9);
     }
 
