@@ -1,6 +1,7 @@
 //! `drdp dp …`: diffusion-policy tools. So far: the noise schedule and the speed benchmark.
 use anyhow::Result;
 use clap::{Args, Subcommand};
+use drdp_diffusion::inference::FrozenDenoiser;
 use drdp_diffusion::model::{Denoiser, ModelConfig};
 use drdp_diffusion::schedule::{BetaSchedule, Schedule};
 use serde_json::json;
@@ -95,6 +96,9 @@ pub struct EvalArgs {
     /// DDIM step spacing, leading or trailing (default: what the checkpoint was trained with).
     #[arg(long)]
     ddim_spacing: Option<String>,
+    /// Sample with the linear layers' weights in bf16 (faster at batch 1; f32 by default).
+    #[arg(long)]
+    bf16_weights: bool,
     #[arg(long, default_value_t = 0)]
     seed: u64,
     #[arg(long, default_value_t = 2)]
@@ -327,6 +331,7 @@ fn eval(a: EvalArgs) -> Result<()> {
         policy.meta.train.ddim_spacing = drdp_diffusion::schedule::Spacing::parse(sp)
             .ok_or_else(|| anyhow::anyhow!("--ddim-spacing {sp}: use leading or trailing"))?;
     }
+    policy.use_bf16_weights(a.bf16_weights);
     let r = drdp_eval::evaluate(
         &mut policy,
         target,
@@ -423,19 +428,31 @@ fn bench(a: BenchArgs) -> Result<()> {
         prediction: Default::default(),
         spacing: Default::default(),
     };
-    let sample = || {
-        let x = Tensor::randn([1, cfg.horizon, cfg.act_dim], opts);
-        drdp_diffusion::policy::ddim_sample(&model, &sched, x, &obs, &cmd, &sampler)
-    };
-    for _ in 0..3 {
-        let _ = sample();
-    }
+    // The policy samples with the frozen copy (`drdp_diffusion::inference`); the training
+    // module's own forward is timed beside it.
+    let frozen = FrozenDenoiser::of(&model);
     let reps = 30;
-    let t0 = Instant::now();
-    for _ in 0..reps {
-        let _ = sample();
-    }
-    let latency_ms = t0.elapsed().as_secs_f64() * 1000.0 / reps as f64;
+    let time_ms = |f: &dyn Fn() -> Tensor| {
+        for _ in 0..3 {
+            let _ = f();
+        }
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            let _ = f();
+        }
+        t0.elapsed().as_secs_f64() * 1000.0 / reps as f64
+    };
+    let noise = || Tensor::randn([1, cfg.horizon, cfg.act_dim], opts);
+    let latency_ms = time_ms(&|| {
+        drdp_diffusion::policy::ddim_sample(&frozen, &sched, noise(), &obs, &cmd, &sampler)
+    });
+    let frozen16 = FrozenDenoiser::of_bf16(&model);
+    let latency_bf16_weights_ms = time_ms(&|| {
+        drdp_diffusion::policy::ddim_sample(&frozen16, &sched, noise(), &obs, &cmd, &sampler)
+    });
+    let latency_module_ms = time_ms(&|| {
+        drdp_diffusion::policy::ddim_sample(&model, &sched, noise(), &obs, &cmd, &sampler)
+    });
     // The same sampler in bf16 (oneDNN uses the AMX tiles where the CPU has them), and its
     // error against fp32 from the same noise, in normalized action units ([−1, 1]).
     let mut vs16 = nn::VarStore::new(Device::Cpu);
@@ -459,18 +476,10 @@ fn bench(a: BenchArgs) -> Result<()> {
         .abs()
         .max()
         .double_value(&[]);
-    let sample16 = || {
-        let x = Tensor::randn([1, cfg.horizon, cfg.act_dim], opts).to_kind(bf);
+    let latency_bf16_ms = time_ms(&|| {
+        let x = noise().to_kind(bf);
         drdp_diffusion::policy::ddim_sample(&model16, &sched, x, &obs16, &cmd16, &sampler)
-    };
-    for _ in 0..3 {
-        let _ = sample16();
-    }
-    let t0 = Instant::now();
-    for _ in 0..reps {
-        let _ = sample16();
-    }
-    let latency_bf16_ms = t0.elapsed().as_secs_f64() * 1000.0 / reps as f64;
+    });
     // Training: AdamW steps at batch `batch`, two threads.
     tch::set_num_threads(2);
     let mut opt = nn::AdamW::default().build(&vs, 1e-4)?;
@@ -503,14 +512,14 @@ fn bench(a: BenchArgs) -> Result<()> {
     let train_bf16_samples_per_s = throughput(&model, &mut opt);
     let params: i64 = vs.variables().values().map(|t| t.numel() as i64).sum();
     let out = json!({
-        "action_latency_ms": latency_ms, "action_latency_bf16_ms": latency_bf16_ms, "bf16_max_abs_error": bf16_err, "ddim_steps": a.ddim_steps, "train_samples_per_s": train_samples_per_s,
+        "action_latency_ms": latency_ms, "action_latency_module_ms": latency_module_ms, "action_latency_bf16_weights_ms": latency_bf16_weights_ms, "action_latency_bf16_ms": latency_bf16_ms, "bf16_max_abs_error": bf16_err, "ddim_steps": a.ddim_steps, "train_samples_per_s": train_samples_per_s,
         "train_samples_per_s_bf16_matmul": train_bf16_samples_per_s,
         "batch": b, "parameters": params, "note": "fp32; batch 1; DDIM with x0 prediction samples well in 1 step (see BENCHMARKS.md)",
     });
     if a.json {
         println!("{out}");
     } else {
-        println!("action latency {latency_ms:.2} ms fp32, {latency_bf16_ms:.2} ms bf16 (max error {bf16_err:.3}) (DDIM-{}, batch 1, 1 thread); training {train_samples_per_s:.0} samples/s f32, {train_bf16_samples_per_s:.0} with bf16 products (batch {b}); {params} parameters", a.ddim_steps);
+        println!("action latency {latency_ms:.2} ms fp32 ({latency_module_ms:.2} ms with the training module's forward, {latency_bf16_weights_ms:.2} ms with bf16 weights), {latency_bf16_ms:.2} ms bf16 (max error {bf16_err:.3}) (DDIM-{}, batch 1, 1 thread); training {train_samples_per_s:.0} samples/s f32, {train_bf16_samples_per_s:.0} with bf16 products (batch {b}); {params} parameters", a.ddim_steps);
     }
     Ok(())
 }

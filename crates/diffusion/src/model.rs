@@ -58,12 +58,12 @@ fn lin(l: &nn::Linear, x: &Tensor, bf16: bool) -> Tensor {
     }
 }
 
-struct Attention {
-    q: nn::Linear,
-    k: nn::Linear,
-    v: nn::Linear,
-    o: nn::Linear,
-    heads: i64,
+pub(crate) struct Attention {
+    pub(crate) q: nn::Linear,
+    pub(crate) k: nn::Linear,
+    pub(crate) v: nn::Linear,
+    pub(crate) o: nn::Linear,
+    pub(crate) heads: i64,
 }
 
 impl Attention {
@@ -104,15 +104,15 @@ impl Attention {
     }
 }
 
-struct DecoderLayer {
-    ln1: nn::LayerNorm,
-    self_attn: Attention,
-    ln2: nn::LayerNorm,
-    cross_attn: Attention,
-    ln3: nn::LayerNorm,
-    ff1: nn::Linear,
-    ff2: nn::Linear,
-    dropout: f64,
+pub(crate) struct DecoderLayer {
+    pub(crate) ln1: nn::LayerNorm,
+    pub(crate) self_attn: Attention,
+    pub(crate) ln2: nn::LayerNorm,
+    pub(crate) cross_attn: Attention,
+    pub(crate) ln3: nn::LayerNorm,
+    pub(crate) ff1: nn::Linear,
+    pub(crate) ff2: nn::Linear,
+    pub(crate) dropout: f64,
 }
 
 impl DecoderLayer {
@@ -150,11 +150,24 @@ impl DecoderLayer {
     }
 }
 
-fn mlp2(p: nn::Path, input: i64, d: i64) -> nn::Sequential {
-    nn::seq()
-        .add(nn::linear(&p / "0", input, d, Default::default()))
-        .add_fn(|x| x.gelu("none"))
-        .add(nn::linear(&p / "2", d, d, Default::default()))
+/// Linear → GELU → linear (parameter names `0.*` and `2.*`, as a PyTorch `nn.Sequential`).
+#[derive(Debug)]
+pub(crate) struct Mlp2 {
+    pub(crate) l0: nn::Linear,
+    pub(crate) l2: nn::Linear,
+}
+
+fn mlp2(p: nn::Path, input: i64, d: i64) -> Mlp2 {
+    Mlp2 {
+        l0: nn::linear(&p / "0", input, d, Default::default()),
+        l2: nn::linear(&p / "2", d, d, Default::default()),
+    }
+}
+
+impl Module for Mlp2 {
+    fn forward(&self, x: &Tensor) -> Tensor {
+        self.l2.forward(&self.l0.forward(x).gelu("none"))
+    }
 }
 
 /// Sinusoidal embedding of diffusion steps `t` `[B]` → `[B, dim]` (sin half, cos half).
@@ -169,15 +182,15 @@ pub fn sinusoidal_embedding(t: &Tensor, dim: i64) -> Tensor {
 
 pub struct Denoiser {
     pub cfg: ModelConfig,
-    obs_encoder: nn::Sequential,
-    cmd_encoder: nn::Sequential,
-    time_mlp: nn::Sequential,
-    action_in: nn::Linear,
-    action_pos: Tensor,
-    memory_pos: Tensor,
-    layers: Vec<DecoderLayer>,
-    ln_f: nn::LayerNorm,
-    head: nn::Linear,
+    pub(crate) obs_encoder: Mlp2,
+    pub(crate) cmd_encoder: Mlp2,
+    pub(crate) time_mlp: Mlp2,
+    pub(crate) action_in: nn::Linear,
+    pub(crate) action_pos: Tensor,
+    pub(crate) memory_pos: Tensor,
+    pub(crate) layers: Vec<DecoderLayer>,
+    pub(crate) ln_f: nn::LayerNorm,
+    pub(crate) head: nn::Linear,
     /// Decoder matrix products in bf16 (`lin`); off by default. A run-time switch, not part
     /// of the checkpoint.
     pub bf16_matmul: bool,

@@ -2,6 +2,7 @@
 //! samples an action horizon with DDIM (or DDPM), executes the first `n_action` actions and
 //! replans (receding horizon, SPEC §6). Checkpoints: `model.safetensors` (EMA weights,
 //! PyTorch-style names) + `config.json` (training config and normalizers).
+use crate::inference::{Denoise, FrozenDenoiser};
 use crate::model::Denoiser;
 use crate::schedule::{ddim_step_from_x0, x0_and_eps, Prediction, Schedule, Spacing};
 use crate::trainer::{Normalizers, TrainConfig, Trainer};
@@ -61,7 +62,10 @@ pub fn save_checkpoint(trainer: &Trainer, dir: &Path) -> Result<(), CheckpointEr
 
 pub struct DpPolicy {
     _vs: nn::VarStore,
-    model: Denoiser,
+    /// The trained module, kept to re-lay its weights (`use_bf16_weights`).
+    module: Denoiser,
+    /// What sampling runs: the module's weights re-laid (`inference`).
+    model: FrozenDenoiser,
     sched: Schedule,
     pub meta: CheckpointMeta,
     pub ddim_steps: usize,
@@ -101,8 +105,9 @@ impl DpPolicy {
         let n_action = n_action.clamp(1, m.horizon as usize);
         Ok(DpPolicy {
             sched: Schedule::new(meta.train.beta_schedule, meta.train.diffusion_steps),
+            model: FrozenDenoiser::of(&model),
+            module: model,
             _vs: vs,
-            model,
             meta,
             ddim_steps,
             n_action,
@@ -110,6 +115,16 @@ impl DpPolicy {
             plans: vec![],
             rng: ChaCha8Rng::seed_from_u64(seed),
         })
+    }
+
+    /// Samples with the linear layers' weights in bf16 (`FrozenDenoiser::of_bf16`: ~1.2–1.3×
+    /// faster at batch 1 here, outputs within bf16 precision), or back in f32.
+    pub fn use_bf16_weights(&mut self, on: bool) {
+        self.model = if on {
+            FrozenDenoiser::of_bf16(&self.module)
+        } else {
+            FrozenDenoiser::of(&self.module)
+        };
     }
 
     /// Samples normalized action horizons `[B, H, A]` for normalized inputs.
@@ -223,7 +238,7 @@ impl Sampler {
 
 /// Deterministic DDIM (η = 0) from the noise `x` through `s.ddim_steps` steps.
 pub fn ddim_sample(
-    model: &Denoiser,
+    model: &impl Denoise,
     sched: &Schedule,
     mut x: Tensor,
     obs: &Tensor,
@@ -238,7 +253,7 @@ pub fn ddim_sample(
         // per step at the paper size, and the concatenations cost what they save).
         for (i, &t) in steps.iter().enumerate() {
             let tt = Tensor::full([b], t as i64, (Kind::Int64, x.device()));
-            let out = model.forward(&x, &tt, obs, cmd, false);
+            let out = model.denoise(&x, &tt, obs, cmd);
             let (x0, eps) = x0_and_eps(sched, &x, out, t, s.prediction, s.clip);
             x = ddim_step_from_x0(sched, &x0, &eps, t, steps.get(i + 1).copied(), 0.0, None);
         }
