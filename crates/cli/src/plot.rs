@@ -48,7 +48,13 @@ where
         let (y0, y1) = pts
             .iter()
             .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.1), a.1.max(p.1)));
-        let pad = ((y1 - y0) * 0.05).max(1e-6);
+        // A flat series (say an accuracy pinned at 1.0) still gets a readable axis: ±5 % of
+        // its magnitude (or ±0.05), not ±1e-6 with every tick label the same.
+        let pad = if y1 - y0 > 1e-9 {
+            (y1 - y0) * 0.05
+        } else {
+            (y0.abs() * 0.05).max(0.05)
+        };
         let mut chart = ChartBuilder::on(&area)
             .caption(&panel.title, ("sans-serif", 18))
             .margin(8)
