@@ -112,7 +112,7 @@ pub(crate) struct DecoderLayer {
     pub(crate) ln3: nn::LayerNorm,
     pub(crate) ff1: nn::Linear,
     pub(crate) ff2: nn::Linear,
-    pub(crate) dropout: f64,
+    dropout: f64,
 }
 
 impl DecoderLayer {

@@ -163,9 +163,14 @@ fn build(
     if !cfg.physics.self_collisions {
         // contype 0, conaffinity 1: a robot geom still meets the ground (contype 1) but no
         // other robot geom; MuJoCo prunes those body pairs before the narrow phase.
-        for body in spec.world_body_mut().body_iter_mut() {
-            no_self_collisions(body);
-        }
+        for_each_robot_body(&mut spec, &mut |body| {
+            for geom in body.geom_iter_mut(false) {
+                if geom.contype() != 0 || geom.conaffinity() != 0 {
+                    geom.set_contype(0);
+                    geom.set_conaffinity(1);
+                }
+            }
+        });
     }
 
     // Motors with unit gain and no MuJoCo-side clamp: τ comes from our PD law, clipped by us.
@@ -221,12 +226,24 @@ fn build(
 /// Lengths ×k, masses ×k³, inertias ×k⁵ (and armature, a rotor inertia, ×k⁵), for every
 /// body below the world; the ground (a world geom) is left alone.
 fn scale_spec(spec: &mut MjSpec, k: f64) {
+    for_each_robot_body(spec, &mut |body| scale_body(body, k));
+}
+
+/// `f` on every body below the world (the robot), parents before children; the world's own
+/// geoms (the ground) are not visited.
+fn for_each_robot_body(spec: &mut MjSpec, f: &mut dyn FnMut(&mut MjsBody)) {
+    fn walk(body: &mut MjsBody, f: &mut dyn FnMut(&mut MjsBody)) {
+        f(body);
+        for child in body.body_iter_mut() {
+            walk(child, f);
+        }
+    }
     for body in spec.world_body_mut().body_iter_mut() {
-        scale_body_tree(body, k);
+        walk(body, f);
     }
 }
 
-fn scale_body_tree(body: &mut MjsBody, k: f64) {
+fn scale_body(body: &mut MjsBody, k: f64) {
     let k3 = k * k * k;
     let k5 = k3 * k * k;
     let scale3 = |v: &mut [f64; 3]| v.iter_mut().for_each(|x| *x *= k);
@@ -248,21 +265,6 @@ fn scale_body_tree(body: &mut MjsBody, k: f64) {
     for site in body.site_iter_mut(false) {
         scale3(site.pos_mut());
         scale3(site.size_mut());
-    }
-    for child in body.body_iter_mut() {
-        scale_body_tree(child, k);
-    }
-}
-
-fn no_self_collisions(body: &mut MjsBody) {
-    for geom in body.geom_iter_mut(false) {
-        if geom.contype() != 0 || geom.conaffinity() != 0 {
-            geom.set_contype(0);
-            geom.set_conaffinity(1);
-        }
-    }
-    for child in body.body_iter_mut() {
-        no_self_collisions(child);
     }
 }
 
