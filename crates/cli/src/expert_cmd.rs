@@ -15,6 +15,9 @@ pub enum ExpertCommand {
     Train(TrainArgs),
     /// Evaluate a trained expert with the study's protocol (SPEC §5).
     Eval(EvalArgs),
+    /// Evaluate every snapshot a run kept (runner.keep_snapshots) and rank them; resumable
+    /// (results cached in RUN/snapshots/ranking-TARGET-ENVS-SEED.jsonl).
+    Rank(RankArgs),
     /// Draw the learning curves of a run (DIR/learning_curves.png and .svg).
     Plot {
         /// The run folder (holding metrics.jsonl).
@@ -61,10 +64,34 @@ pub struct EvalArgs {
     json: bool,
 }
 
+#[derive(Args)]
+pub struct RankArgs {
+    /// The run folder (holding snapshots/it-NNNNN/).
+    run: PathBuf,
+    #[arg(long, default_value = "randomized")]
+    target: String,
+    #[arg(long, default_value_t = 100)]
+    envs: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// The best snapshot is the best-tracking one among those with at least this success
+    /// rate (the most successful one when none reaches it).
+    #[arg(long, default_value_t = 0.95)]
+    min_success: f64,
+    #[arg(long)]
+    assets: Option<PathBuf>,
+    /// Print the ranking as JSON lines instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
 pub fn run(cmd: ExpertCommand) -> Result<()> {
     match cmd {
         ExpertCommand::Train(a) => train(a),
         ExpertCommand::Eval(a) => eval(a),
+        ExpertCommand::Rank(a) => rank(a),
         ExpertCommand::Plot { run } => {
             let png = crate::plot::expert_curves(&run)?;
             println!("{}", png.display());
@@ -141,4 +168,170 @@ fn eval(a: EvalArgs) -> Result<()> {
         println!("{result}");
     }
     Ok(())
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Ranked {
+    snapshot: String,
+    result: drdp_eval::EvalResult,
+}
+
+/// The index of the best entry: lowest tracking error among those with success ≥
+/// `min_success`, else the highest success (ties: lower tracking).
+fn best_snapshot(results: &[&drdp_eval::EvalResult], min_success: f64) -> Option<usize> {
+    let (success, tracking) = (
+        |i: &usize| results[*i].metrics.success_rate,
+        |i: &usize| results[*i].metrics.tracking,
+    );
+    let reaching = |i: &usize| success(i) >= min_success;
+    if (0..results.len()).any(|i| reaching(&i)) {
+        (0..results.len())
+            .filter(reaching)
+            .min_by(|a, b| tracking(a).total_cmp(&tracking(b)))
+    } else {
+        (0..results.len()).min_by(|a, b| {
+            success(b)
+                .total_cmp(&success(a))
+                .then(tracking(a).total_cmp(&tracking(b)))
+        })
+    }
+}
+
+fn rank(a: RankArgs) -> Result<()> {
+    use std::io::Write;
+    let assets = a.assets.unwrap_or_else(default_assets_dir);
+    let target = Target::parse(&a.target)?;
+    let dir = a.run.join("snapshots");
+    let mut snaps: Vec<String> = std::fs::read_dir(&dir)
+        .with_context(|| {
+            format!(
+                "{}: no snapshots (train with `runner.keep_snapshots = true`)",
+                dir.display()
+            )
+        })?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().join("policy").is_dir())
+        .filter_map(|e| e.file_name().into_string().ok())
+        .filter(|n| n.starts_with("it-"))
+        .collect();
+    snaps.sort();
+    anyhow::ensure!(
+        !snaps.is_empty(),
+        "{}: no snapshot folders (it-NNNNN/policy)",
+        dir.display()
+    );
+    let cache = dir.join(format!(
+        "ranking-{}-{}-{}.jsonl",
+        target.name(),
+        a.envs,
+        a.seed
+    ));
+    // Earlier results; an unreadable line (a killed write) is dropped and redone.
+    let mut done: Vec<Ranked> = std::fs::read_to_string(&cache)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    done.retain(|r| snaps.contains(&r.snapshot));
+    let todo: Vec<&String> = snaps
+        .iter()
+        .filter(|s| !done.iter().any(|r| &r.snapshot == *s))
+        .collect();
+    let mut text: String = done
+        .iter()
+        .map(|r| serde_json::to_string(r).expect("serializes") + "\n")
+        .collect();
+    drdp_eval::study::write_atomic(&cache, text.as_bytes())?;
+    let bar = ProgressBar::new(todo.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} snapshots {elapsed_precise} eta {eta} {msg}",
+        )
+        .expect("template"),
+    );
+    for s in todo {
+        bar.set_message(s.clone());
+        let path = dir.join(s);
+        let mut policy = ExpertPolicy::load(&path)
+            .with_context(|| format!("loading the expert from {}", path.display()))?;
+        let result = evaluate(&mut policy, target, a.envs, a.seed, a.threads, &assets)?;
+        let r = Ranked {
+            snapshot: s.clone(),
+            result,
+        };
+        let line = serde_json::to_string(&r)? + "\n";
+        text.push_str(&line);
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&cache)
+            .with_context(|| format!("{}: cannot append", cache.display()))?;
+        f.write_all(line.as_bytes())
+            .and_then(|_| f.sync_data())
+            .with_context(|| format!("{}: cannot append", cache.display()))?;
+        done.push(r);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    done.sort_by(|x, y| x.snapshot.cmp(&y.snapshot));
+    let results: Vec<&drdp_eval::EvalResult> = done.iter().map(|r| &r.result).collect();
+    let best = best_snapshot(&results, a.min_success);
+    if a.json {
+        for r in &done {
+            println!("{}", serde_json::to_string(r)?);
+        }
+    } else {
+        println!(
+            "{} on {} ({} envs, seed {}):",
+            a.run.display(),
+            target.name(),
+            a.envs,
+            a.seed
+        );
+        println!("  snapshot   success  tracking m/s  smoothness  mean velocity m/s");
+        for (i, r) in done.iter().enumerate() {
+            let m = &r.result.metrics;
+            let v = r.result.mean_velocity_xy;
+            println!(
+                "{} {:<10} {:>7.3}  {:>12.3}  {:>10.1}  ({:.3}, {:.3})",
+                if Some(i) == best { "*" } else { " " },
+                r.snapshot,
+                m.success_rate,
+                m.tracking,
+                m.smoothness,
+                v[0],
+                v[1]
+            );
+        }
+    }
+    if let Some(i) = best {
+        eprintln!("best: {}", dir.join(&done[i].snapshot).display());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn result(success: f64, tracking: f64) -> drdp_eval::EvalResult {
+        let mut r: drdp_eval::EvalResult = serde_json::from_value(serde_json::json!({
+            "target": "randomized", "policy": "x", "episodes": 1, "steps": 500,
+            "success_rate": success, "success_rate_std": 0.0, "tracking": tracking,
+            "tracking_std": 0.0, "smoothness": 0.0, "smoothness_std": 0.0,
+            "mean_episode_length_s": 10.0
+        }))
+        .unwrap();
+        r.metrics.tracking = tracking;
+        r
+    }
+
+    #[test]
+    fn best_snapshot_tracks_best_among_the_successful_ones() {
+        let rs = [result(0.97, 0.21), result(0.90, 0.15), result(0.99, 0.23)];
+        let refs: Vec<_> = rs.iter().collect();
+        assert_eq!(best_snapshot(&refs, 0.95), Some(0));
+        // None reaches the bar: the most successful one.
+        assert_eq!(best_snapshot(&refs, 0.995), Some(2));
+        assert_eq!(best_snapshot(&[], 0.95), None);
+    }
 }

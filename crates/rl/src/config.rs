@@ -60,6 +60,10 @@ pub struct PpoConfig {
     /// regularization terms dominating early, a negative per-step reward would teach the
     /// policy to fall as fast as possible.
     pub only_positive_rewards: bool,
+    /// Weight of the mirror-symmetry loss ‖μ(M_o·o) − M_a·μ(o)‖² on the actor's mean
+    /// (`drdp_sim::mirror`; rsl_rl's mirror loss). 0: off. A symmetric robot, reference set
+    /// and command range do not by themselves keep PPO from settling into a lopsided gait.
+    pub symmetry_coef: f64,
 }
 
 impl Default for PpoConfig {
@@ -83,6 +87,7 @@ impl Default for PpoConfig {
             obs_clip: 5.0,
             reward_scale: 0.02,
             only_positive_rewards: true,
+            symmetry_coef: 0.0,
         }
     }
 }
@@ -150,6 +155,10 @@ pub struct RunnerConfig {
     /// `checkpoint/`), e.g. a flat-ground stage before full randomization. Optimizer state
     /// and counters start fresh.
     pub init_from: Option<PathBuf>,
+    /// Also keep every checkpoint (without the replay buffer) and its exported policy under
+    /// `snapshots/it-NNNNN/`, so the best one by evaluation can be picked — and continued —
+    /// after the run (the evaluation of an expert swings between checkpoints).
+    pub keep_snapshots: bool,
 }
 
 impl Default for RunnerConfig {
@@ -160,6 +169,7 @@ impl Default for RunnerConfig {
             env_threads: 2,
             torch_threads: 2,
             init_from: None,
+            keep_snapshots: false,
         }
     }
 }
@@ -226,6 +236,12 @@ impl ExpertConfig {
         }
         if p.hidden.is_empty() || p.hidden.iter().any(|&h| h <= 0) {
             return bad("ppo.hidden", "needs positive layer sizes");
+        }
+        if !(p.symmetry_coef >= 0.0 && p.symmetry_coef.is_finite()) {
+            return bad(
+                "ppo.symmetry_coef",
+                "must be ≥ 0 (0 turns the mirror loss off)",
+            );
         }
         let a = &self.amp;
         if !(0.0..=1.0).contains(&a.task_lerp) {

@@ -24,6 +24,8 @@ pub struct Learner {
     pub critic_dim: usize,
     pub act_dim: usize,
     pub amp_dim: usize,
+    /// The action's mirror map (index, sign) for the symmetry loss (`set_action_mirror`).
+    action_mirror: Option<(Tensor, Tensor)>,
 }
 
 /// What `act` returns for a batch: flat `[B][·]` vectors.
@@ -46,6 +48,9 @@ pub struct UpdateStats {
     pub disc_expert_accuracy: f64,
     pub disc_policy_accuracy: f64,
     pub action_std: f64,
+    /// Mean squared mirror mismatch of the actor's mean (0 when the loss is off).
+    #[serde(default)]
+    pub symmetry_loss: f64,
 }
 
 pub fn tensor(data: &[f32], rows: usize, cols: usize) -> Tensor {
@@ -112,7 +117,17 @@ impl Learner {
             critic_dim,
             act_dim,
             amp_dim: amp.map_or(0, |(_, d)| d),
+            action_mirror: None,
         }
+    }
+
+    /// Turns on the symmetry loss (with `cfg.symmetry_coef` > 0 and mirrored observations
+    /// in the storage): `mirrored[i] = sign[i] · action[index[i]]`.
+    pub fn set_action_mirror(&mut self, index: &[usize], sign: &[f32]) {
+        assert_eq!(index.len(), self.act_dim);
+        assert_eq!(sign.len(), self.act_dim);
+        let idx: Vec<i64> = index.iter().map(|&i| i as i64).collect();
+        self.action_mirror = Some((Tensor::from_slice(&idx), Tensor::from_slice(sign)));
     }
 
     /// Samples actions mean + std·noise (noise `[B][A]` from the caller's RNG, so the run's
@@ -215,6 +230,19 @@ impl Learner {
                     self.cfg.clipped_value_loss,
                 );
                 let mut total = loss.total;
+                if let (Some((index, sign)), true, false) = (
+                    self.action_mirror.as_ref(),
+                    self.cfg.symmetry_coef > 0.0,
+                    st.mirrored_obs.is_empty(),
+                ) {
+                    // The mirrored state's action should be the mirrored action; the
+                    // original side is the target (rsl_rl detaches it too).
+                    let mirrored = self.ac.mean(&gather(&st.mirrored_obs, st.obs_dim, idx));
+                    let target = mean.detach().index_select(1, index) * sign;
+                    let sym = (mirrored - target).square().mean(Kind::Float);
+                    stats.symmetry_loss += sym.double_value(&[]);
+                    total = total + sym * self.cfg.symmetry_coef;
+                }
                 if let (Some(disc), Some(sample)) = (self.disc.as_ref(), amp_batch.as_mut()) {
                     let db = match self.amp_disc_batch {
                         0 => mb,
@@ -260,6 +288,7 @@ impl Learner {
             &mut stats.grad_penalty,
             &mut stats.disc_expert_accuracy,
             &mut stats.disc_policy_accuracy,
+            &mut stats.symmetry_loss,
         ] {
             *v /= count;
         }

@@ -97,6 +97,8 @@ pub struct Runner {
     ep_return: Vec<f64>,
     ep_len: Vec<u32>,
     recent: VecDeque<(f64, u32)>,
+    /// The observation's mirror map when the symmetry loss is on.
+    obs_mirror: Option<drdp_sim::mirror::SignedPermutation>,
 }
 
 impl Runner {
@@ -145,7 +147,13 @@ impl Runner {
             );
         }
         let amp = cfg.amp.enabled.then_some((&cfg.amp, 2 * AMP_FEATURE_DIM));
-        let learner = Learner::new(OBS_DIM, PRIVILEGED_DIM, ACTION_DIM, &cfg.ppo, amp, cfg.seed);
+        let mut learner =
+            Learner::new(OBS_DIM, PRIVILEGED_DIM, ACTION_DIM, &cfg.ppo, amp, cfg.seed);
+        let obs_mirror = (cfg.ppo.symmetry_coef > 0.0).then(|| {
+            let a = drdp_sim::mirror::action();
+            learner.set_action_mirror(&a.index, &a.sign);
+            drdp_sim::mirror::observation()
+        });
         let clip = cfg.ppo.obs_clip;
         let n = cfg.ppo.num_envs;
         let init_from = cfg.runner.init_from.clone();
@@ -180,6 +188,7 @@ impl Runner {
             ep_return: vec![0.0; n],
             ep_len: vec![0; n],
             recent: VecDeque::new(),
+            obs_mirror,
             cfg,
         };
         if let Some(from) = init_from {
@@ -368,6 +377,11 @@ impl Runner {
                 .map(|_| StandardNormal.sample(&mut self.rng))
                 .collect();
             let out = self.learner.act(&obs, &cobs, &noise);
+            if let Some(m) = &self.obs_mirror {
+                let mut mirrored = m.apply(&self.venv.obs);
+                self.obs_norm.apply(&mut mirrored);
+                self.storage.record_mirrored_obs(&mirrored);
+            }
             // s of each (s, s′) pair: the features before the step.
             if self.amp_norm.is_some() {
                 for (p, f) in pair
@@ -547,8 +561,24 @@ impl Runner {
         }
     }
 
-    /// Saves the checkpoint and exports the policy.
+    /// Saves the checkpoint and exports the policy (and, with `runner.keep_snapshots`, a
+    /// copy of both under `snapshots/it-NNNNN/`, without the replay buffer).
     pub fn save(&self) -> Result<(), TrainError> {
+        self.write_checkpoint(&self.out.join("checkpoint"), true)?;
+        self.export_policy(&self.out.join("policy"))?;
+        if self.cfg.runner.keep_snapshots {
+            let snap = self
+                .out
+                .join("snapshots")
+                .join(format!("it-{:05}", self.iteration));
+            std::fs::create_dir_all(&snap).map_err(|e| err(&snap, e))?;
+            self.write_checkpoint(&snap.join("checkpoint"), false)?;
+            self.export_policy(&snap.join("policy"))?;
+        }
+        Ok(())
+    }
+
+    fn write_checkpoint(&self, dir: &Path, with_replay: bool) -> Result<(), TrainError> {
         let opt = &self.learner.opt;
         let mut tensors: Vec<(String, tch::Tensor)> = Vec::new();
         for (name, p) in opt.params.iter() {
@@ -569,11 +599,11 @@ impl Runner {
             replay_head: self.replay.as_ref().map_or(0, |r| r.head),
             replay_len: self.replay.as_ref().map_or(0, |r| r.len),
         };
-        write_dir_atomically(&self.out.join("checkpoint"), |tmp| {
+        write_dir_atomically(dir, |tmp| {
             write_tensors(&tmp.join("model.safetensors"), &tensors)?;
             write_json(&tmp.join("state.json"), &st)?;
             std::fs::write(tmp.join("config.toml"), self.cfg.to_toml()).map_err(|e| err(tmp, e))?;
-            if let Some(rb) = &self.replay {
+            if let (Some(rb), true) = (&self.replay, with_replay) {
                 write_tensors(
                     &tmp.join("replay.safetensors"),
                     &[("replay".to_string(), tch::Tensor::from_slice(&rb.data))],
@@ -581,6 +611,11 @@ impl Runner {
             }
             Ok(())
         })?;
+        Ok(())
+    }
+
+    fn export_policy(&self, dir: &Path) -> Result<(), TrainError> {
+        let opt = &self.learner.opt;
         let actor: Vec<(String, tch::Tensor)> = opt
             .params
             .iter()
@@ -595,7 +630,7 @@ impl Runner {
             iteration: self.iteration,
             env_steps: self.env_steps,
         };
-        ExpertPolicy::export(&self.out.join("policy"), actor, &meta, &self.cfg.env)?;
+        ExpertPolicy::export(dir, actor, &meta, &self.cfg.env)?;
         Ok(())
     }
 

@@ -11,6 +11,9 @@ pub struct RolloutStorage {
     /// Normalized observations as the networks saw them.
     pub obs: Vec<f32>,
     pub critic_obs: Vec<f32>,
+    /// Normalized mirror images of the observations (`record_mirrored_obs`), for the
+    /// symmetry loss; empty when it is off.
+    pub mirrored_obs: Vec<f32>,
     pub actions: Vec<f32>,
     pub log_probs: Vec<f32>,
     pub values: Vec<f32>,
@@ -39,6 +42,7 @@ impl RolloutStorage {
             act_dim,
             obs: vec![0.0; n * obs_dim],
             critic_obs: vec![0.0; n * critic_dim],
+            mirrored_obs: Vec::new(),
             actions: vec![0.0; n * act_dim],
             log_probs: vec![0.0; n],
             values: vec![0.0; n],
@@ -78,6 +82,15 @@ impl RolloutStorage {
         put(&mut self.rewards, rewards, 1);
         self.dones[t * n..(t + 1) * n].copy_from_slice(dones);
         self.filled += 1;
+    }
+
+    /// Records the mirrored observations of the step the next `push` records.
+    pub fn record_mirrored_obs(&mut self, mirrored: &[f32]) {
+        let (t, w) = (self.filled, self.envs * self.obs_dim);
+        if self.mirrored_obs.is_empty() {
+            self.mirrored_obs = vec![0.0; self.steps * w];
+        }
+        self.mirrored_obs[t * w..(t + 1) * w].copy_from_slice(mirrored);
     }
 
     pub fn compute_returns(&mut self, last_values: &[f32], gamma: f32, lambda: f32) {

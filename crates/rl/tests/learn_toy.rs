@@ -81,3 +81,91 @@ fn ppo_learns_a_contextual_control_task() {
     assert!(before > 0.3, "untrained error {before}");
     assert!(after < 0.05, "PPO did not learn: error {before} → {after}");
 }
+
+/// Mean ‖μ(M·x) − M·μ(x)‖² over random contexts, M swapping the two coordinates.
+fn mirror_error(learner: &Learner, rng: &mut ChaCha8Rng) -> f32 {
+    let xs: Vec<f32> = (0..256).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let swapped: Vec<f32> = xs.chunks(2).flat_map(|x| [x[1], x[0]]).collect();
+    let (mu, mu_m) = (learner.mean_actions(&xs), learner.mean_actions(&swapped));
+    mu.chunks(2)
+        .zip(mu_m.chunks(2))
+        .map(|(m, mm)| (mm[0] - m[1]).powi(2) + (mm[1] - m[0]).powi(2))
+        .sum::<f32>()
+        / 128.0
+}
+
+/// With no reward signal the only thing to learn is the mirror loss: it must make a random
+/// actor equivariant under the map (and without the loss the actor must stay as it was).
+#[test]
+fn symmetry_loss_makes_the_actor_equivariant() {
+    tch::set_num_threads(1);
+    let run = |coef: f64| {
+        let cfg = PpoConfig {
+            num_envs: 64,
+            steps_per_env: 4,
+            hidden: vec![32, 32],
+            learning_rate: 3e-3,
+            desired_kl: 0.0,
+            entropy_coef: 0.0,
+            symmetry_coef: coef,
+            ..PpoConfig::default()
+        };
+        let mut learner = Learner::new(2, 2, 2, &cfg, None, 0);
+        learner.set_action_mirror(&[1, 0], &[1.0, 1.0]);
+        // The actor's output layer starts near zero (trivially symmetric): randomize it.
+        tch::manual_seed(2);
+        tch::no_grad(|| {
+            let mut vars: Vec<_> = learner.vs.variables().into_iter().collect();
+            vars.sort_by(|a, b| a.0.cmp(&b.0)); // a HashMap: fix the order of the draws
+            for (name, mut p) in vars {
+                if name.starts_with("actor.") {
+                    p.copy_(&(p.randn_like() * 0.3));
+                }
+            }
+        });
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let before = mirror_error(&learner, &mut ChaCha8Rng::seed_from_u64(1));
+        let mut st = RolloutStorage::new(cfg.steps_per_env, cfg.num_envs, 2, 2, 2);
+        for _ in 0..30 {
+            st.clear();
+            for _ in 0..cfg.steps_per_env {
+                let obs: Vec<f32> = (0..cfg.num_envs * 2)
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect();
+                let noise = vec![0.0f32; cfg.num_envs * 2];
+                let out = learner.act(&obs, &obs, &noise);
+                let swapped: Vec<f32> = obs.chunks(2).flat_map(|x| [x[1], x[0]]).collect();
+                st.record_mirrored_obs(&swapped);
+                st.push(
+                    &obs,
+                    &obs,
+                    &out.actions,
+                    &out.log_probs,
+                    &out.values,
+                    &out.means,
+                    &vec![0.0; cfg.num_envs],
+                    &vec![1u8; cfg.num_envs],
+                );
+            }
+            st.compute_returns(&vec![0.0; cfg.num_envs], 0.99, 0.95);
+            let stats = learner.update(&st, &mut rng, None);
+            assert_eq!(stats.symmetry_loss > 0.0, coef > 0.0);
+        }
+        (
+            before,
+            mirror_error(&learner, &mut ChaCha8Rng::seed_from_u64(1)),
+        )
+    };
+    let (before, after) = run(1.0);
+    assert!(
+        before > 1e-3,
+        "a random actor is already symmetric: {before}"
+    );
+    assert!(after < 0.05 * before, "mirror error {before} → {after}");
+    let (before_off, after_off) = run(0.0);
+    assert_eq!(before_off, before);
+    assert!(
+        after_off > 0.5 * before_off,
+        "{before_off} → {after_off} without the loss"
+    );
+}

@@ -129,3 +129,37 @@ fn init_from_starts_with_another_runs_weights() {
     assert_eq!(b.mean_actions(&obs), want);
     std::fs::remove_dir_all(&a).ok();
 }
+
+#[test]
+fn symmetric_run_keeps_every_snapshot() {
+    let assets = default_assets_dir();
+    let d = dir("snapshots");
+    let mut cfg = tiny();
+    cfg.ppo.symmetry_coef = 0.5;
+    cfg.runner.keep_snapshots = true;
+    Runner::new(cfg, &d, &assets).unwrap().run(|_| {}).unwrap();
+    let m = metrics(&d);
+    assert!(m
+        .iter()
+        .all(|v| v["update"]["symmetry_loss"].as_f64().unwrap() > 0.0));
+    for it in ["it-00002", "it-00004"] {
+        let s = d.join("snapshots").join(it);
+        assert!(s.join("checkpoint/state.json").exists(), "{it}");
+        assert!(
+            !s.join("checkpoint/replay.safetensors").exists(),
+            "{it} keeps no replay"
+        );
+        ExpertPolicy::load(&s.join("policy")).unwrap();
+    }
+    // The last snapshot is the final policy.
+    let last = std::fs::read(d.join("snapshots/it-00004/policy/policy.safetensors")).unwrap();
+    assert!(last == std::fs::read(d.join("policy/policy.safetensors")).unwrap());
+    // A snapshot seeds a new run.
+    let e = dir("from-snapshot");
+    let mut cfg = tiny();
+    cfg.runner.iterations = 1;
+    cfg.runner.init_from = Some(d.join("snapshots/it-00002"));
+    Runner::new(cfg, &e, &assets).unwrap().run(|_| {}).unwrap();
+    std::fs::remove_dir_all(&d).ok();
+    std::fs::remove_dir_all(&e).ok();
+}

@@ -6,6 +6,7 @@
 //! - `randomization`: the five families, sampled per episode.
 //! - `terrain`: procedural height fields and height queries.
 //! - `init_state`: where episodes start (reference-state init hooks in here).
+//! - `mirror`: the left–right symmetry as signed permutations of observations and actions.
 //! - `vec_env`: many environments in parallel with flat batch buffers.
 //! - `view`: offscreen rendering of an env (tracking camera, kick arrows).
 pub mod config;
@@ -13,6 +14,7 @@ pub mod env;
 pub mod error;
 pub mod init_state;
 pub mod math;
+pub mod mirror;
 pub mod model;
 pub mod policy;
 pub mod randomization;
