@@ -355,6 +355,10 @@ pub struct CommandConfig {
     pub ang_vel_yaw_radps: Range,
     /// Resampling period (s). SPEC §2: 10.
     pub resample_interval_s: f64,
+    /// Probability that a resampled command is (0, 0, 0), standing (Isaac Lab's
+    /// `rel_standing_envs`). SPEC §2: 0 (purely uniform, so a command of exactly zero never
+    /// occurs and a policy may never learn to stand still).
+    pub standing_fraction: f64,
 }
 
 impl Default for CommandConfig {
@@ -364,6 +368,7 @@ impl Default for CommandConfig {
             lin_vel_y_mps: Range::new(-0.7, 0.7),
             ang_vel_yaw_radps: Range::new(-1.57, 1.57),
             resample_interval_s: 10.0,
+            standing_fraction: 0.0,
         }
     }
 }
@@ -374,6 +379,12 @@ impl CommandConfig {
         self.lin_vel_y_mps.validate("commands.lin_vel_y_mps")?;
         self.ang_vel_yaw_radps
             .validate("commands.ang_vel_yaw_radps")?;
+        if !(0.0..=1.0).contains(&self.standing_fraction) {
+            return Err(config_err(
+                "commands.standing_fraction",
+                "must lie in [0, 1]",
+            ));
+        }
         positive("commands.resample_interval_s", self.resample_interval_s)
     }
 }

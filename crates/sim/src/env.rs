@@ -342,6 +342,11 @@ impl H1Env {
 
     fn resample_command(&mut self) {
         let c = &self.shared.cfg.commands;
+        // Drawn only when on, so configs without it keep their exact random streams.
+        if c.standing_fraction > 0.0 && self.rng.random_bool(c.standing_fraction) {
+            self.command = [0.0; 3];
+            return;
+        }
         let mut draw = |r: &crate::config::Range| {
             if r.max > r.min {
                 self.rng.random_range(r.min..=r.max)

@@ -408,3 +408,23 @@ fn mirrored_actions_give_mirrored_observations() {
         }
     }
 }
+
+#[test]
+fn standing_fraction_sets_that_share_of_commands_to_zero() {
+    let mut cfg = config(&[]);
+    cfg.commands.standing_fraction = 0.3;
+    let mut env = H1Env::new(shared(cfg), 0, 0);
+    let n = 400;
+    let standing = (0..n)
+        .filter(|_| {
+            env.reset();
+            env.command() == [0.0; 3]
+        })
+        .count();
+    let share = standing as f64 / n as f64;
+    assert!((share - 0.3).abs() < 0.07, "standing share {share}");
+    // Off (the default): never exactly zero, and the command stream is the one without the key.
+    let mut plain = H1Env::new(shared(config(&[])), 0, 0);
+    plain.reset();
+    assert_ne!(plain.command(), [0.0; 3]);
+}
