@@ -163,3 +163,20 @@ fn symmetric_run_keeps_every_snapshot() {
     std::fs::remove_dir_all(&d).ok();
     std::fs::remove_dir_all(&e).ok();
 }
+
+#[test]
+fn every_shipped_expert_config_parses() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let mut n = 0;
+    for preset in ["quick", "paper"] {
+        for e in std::fs::read_dir(root.join(preset)).unwrap() {
+            let p = e.unwrap().path();
+            let name = p.file_name().unwrap().to_string_lossy().to_string();
+            if name.starts_with("expert") && name.ends_with(".toml") {
+                ExpertConfig::from_file(&p).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+    }
+    assert!(n >= 5, "found {n} expert configs");
+}
