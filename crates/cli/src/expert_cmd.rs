@@ -42,6 +42,20 @@ pub struct TrainArgs {
     assets: Option<PathBuf>,
 }
 
+/// How many evaluation episodes, drawn how, on how many threads (SPEC §5 protocol).
+#[derive(Args)]
+pub struct Episodes {
+    #[arg(long, default_value_t = 100)]
+    envs: usize,
+    /// Seeds the episodes' terrains, parameters and pushes.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    #[arg(long)]
+    assets: Option<PathBuf>,
+}
+
 #[derive(Args)]
 pub struct EvalArgs {
     /// A run folder (with policy/) or a policy folder.
@@ -49,17 +63,11 @@ pub struct EvalArgs {
     checkpoint: PathBuf,
     #[arg(long, default_value = "flat")]
     target: String,
-    #[arg(long, default_value_t = 100)]
-    envs: usize,
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    #[arg(long, default_value_t = 2)]
-    threads: usize,
+    #[command(flatten)]
+    episodes: Episodes,
     /// Override the command (vx,vy,yaw_rate), e.g. -0.5,0,0 to check walking backward.
     #[arg(long, allow_hyphen_values = true)]
     command: Option<String>,
-    #[arg(long)]
-    assets: Option<PathBuf>,
     #[arg(long)]
     json: bool,
 }
@@ -70,18 +78,12 @@ pub struct RankArgs {
     run: PathBuf,
     #[arg(long, default_value = "randomized")]
     target: String,
-    #[arg(long, default_value_t = 100)]
-    envs: usize,
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    #[arg(long, default_value_t = 2)]
-    threads: usize,
+    #[command(flatten)]
+    episodes: Episodes,
     /// The best snapshot is the best-tracking one among those with at least this success
     /// rate (the most successful one when none reaches it).
     #[arg(long, default_value_t = 0.95)]
     min_success: f64,
-    #[arg(long)]
-    assets: Option<PathBuf>,
     /// Print the ranking as JSON lines instead of a table.
     #[arg(long)]
     json: bool,
@@ -143,7 +145,7 @@ fn train(a: TrainArgs) -> Result<()> {
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
-    let assets = a.assets.unwrap_or_else(default_assets_dir);
+    let assets = a.episodes.assets.clone().unwrap_or_else(default_assets_dir);
     let target = Target::parse(&a.target)?;
     let mut policy = ExpertPolicy::load(&a.checkpoint)
         .with_context(|| format!("loading the expert from {}", a.checkpoint.display()))?;
@@ -158,9 +160,24 @@ fn eval(a: EvalArgs) -> Result<()> {
         cfg.commands.lin_vel_x_mps = drdp_sim::config::Range::point(v[0]);
         cfg.commands.lin_vel_y_mps = drdp_sim::config::Range::point(v[1]);
         cfg.commands.ang_vel_yaw_radps = drdp_sim::config::Range::point(v[2]);
-        drdp_eval::evaluate_with(&mut policy, target, cfg, a.envs, a.seed, a.threads, &assets)?
+        drdp_eval::evaluate_with(
+            &mut policy,
+            target,
+            cfg,
+            a.episodes.envs,
+            a.episodes.seed,
+            a.episodes.threads,
+            &assets,
+        )?
     } else {
-        evaluate(&mut policy, target, a.envs, a.seed, a.threads, &assets)?
+        evaluate(
+            &mut policy,
+            target,
+            a.episodes.envs,
+            a.episodes.seed,
+            a.episodes.threads,
+            &assets,
+        )?
     };
     if a.json {
         println!("{}", serde_json::to_string(&result)?);
@@ -199,7 +216,7 @@ fn best_snapshot(results: &[&drdp_eval::EvalResult], min_success: f64) -> Option
 
 fn rank(a: RankArgs) -> Result<()> {
     use std::io::Write;
-    let assets = a.assets.unwrap_or_else(default_assets_dir);
+    let assets = a.episodes.assets.clone().unwrap_or_else(default_assets_dir);
     let target = Target::parse(&a.target)?;
     let dir = a.run.join("snapshots");
     let mut snaps: Vec<String> = std::fs::read_dir(&dir)
@@ -223,8 +240,8 @@ fn rank(a: RankArgs) -> Result<()> {
     let cache = dir.join(format!(
         "ranking-{}-{}-{}.jsonl",
         target.name(),
-        a.envs,
-        a.seed
+        a.episodes.envs,
+        a.episodes.seed
     ));
     // Earlier results; an unreadable line (a killed write) is dropped and redone.
     let mut done: Vec<Ranked> = std::fs::read_to_string(&cache)
@@ -254,7 +271,14 @@ fn rank(a: RankArgs) -> Result<()> {
         let path = dir.join(s);
         let mut policy = ExpertPolicy::load(&path)
             .with_context(|| format!("loading the expert from {}", path.display()))?;
-        let result = evaluate(&mut policy, target, a.envs, a.seed, a.threads, &assets)?;
+        let result = evaluate(
+            &mut policy,
+            target,
+            a.episodes.envs,
+            a.episodes.seed,
+            a.episodes.threads,
+            &assets,
+        )?;
         let r = Ranked {
             snapshot: s.clone(),
             result,
@@ -284,8 +308,8 @@ fn rank(a: RankArgs) -> Result<()> {
             "{} on {} ({} envs, seed {}):",
             a.run.display(),
             target.name(),
-            a.envs,
-            a.seed
+            a.episodes.envs,
+            a.episodes.seed
         );
         println!("  snapshot   success  tracking m/s  smoothness  mean velocity m/s");
         for (i, r) in done.iter().enumerate() {

@@ -24,6 +24,54 @@ fn mse_of_mean(learner: &Learner, rng: &mut ChaCha8Rng) -> f32 {
         / 128.0
 }
 
+/// Fills `st` with one-step episodes on random contexts x ∈ [−1, 1]²: actions mean + σ·noise
+/// (no noise with `explore` off), reward `reward(x, a)`; with `mirrored`, also records the
+/// mirror images of the contexts (coordinates swapped) for the symmetry loss.
+fn fill_rollouts(
+    learner: &Learner,
+    st: &mut RolloutStorage,
+    rng: &mut ChaCha8Rng,
+    reward: impl Fn(&[f32], &[f32]) -> f32,
+    explore: bool,
+    mirrored: bool,
+) {
+    let n = st.envs;
+    st.clear();
+    for _ in 0..st.steps {
+        let obs: Vec<f32> = (0..n * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let noise: Vec<f32> = (0..n * 2)
+            .map(|_| {
+                if explore {
+                    StandardNormal.sample(&mut *rng)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let out = learner.act(&obs, &obs, &noise);
+        let rewards: Vec<f32> = obs
+            .chunks(2)
+            .zip(out.actions.chunks(2))
+            .map(|(x, a)| reward(x, a))
+            .collect();
+        if mirrored {
+            let swapped: Vec<f32> = obs.chunks(2).flat_map(|x| [x[1], x[0]]).collect();
+            st.record_mirrored_obs(&swapped);
+        }
+        st.push(
+            &obs,
+            &obs,
+            &out.actions,
+            &out.log_probs,
+            &out.values,
+            &out.means,
+            &rewards,
+            &vec![1u8; n],
+        );
+    }
+    st.compute_returns(&vec![0.0; n], 0.99, 0.95);
+}
+
 #[test]
 fn ppo_learns_a_contextual_control_task() {
     tch::set_num_threads(1);
@@ -42,39 +90,11 @@ fn ppo_learns_a_contextual_control_task() {
     let before = mse_of_mean(&learner, &mut eval_rng);
     let mut st = RolloutStorage::new(cfg.steps_per_env, cfg.num_envs, 2, 2, 2);
     for _ in 0..60 {
-        st.clear();
-        for _ in 0..cfg.steps_per_env {
-            let obs: Vec<f32> = (0..cfg.num_envs * 2)
-                .map(|_| rng.random_range(-1.0..1.0))
-                .collect();
-            let noise: Vec<f32> = (0..cfg.num_envs * 2)
-                .map(|_| StandardNormal.sample(&mut rng))
-                .collect();
-            let out = learner.act(&obs, &obs, &noise);
-            let rewards: Vec<f32> = obs
-                .chunks(2)
-                .zip(out.actions.chunks(2))
-                .map(|(x, a)| {
-                    let t = target(x);
-                    -((a[0] - t[0]).powi(2) + (a[1] - t[1]).powi(2))
-                })
-                .collect();
-            st.push(
-                &obs,
-                &obs,
-                &out.actions,
-                &out.log_probs,
-                &out.values,
-                &out.means,
-                &rewards,
-                &vec![1u8; cfg.num_envs],
-            );
-        }
-        st.compute_returns(
-            &vec![0.0; cfg.num_envs],
-            cfg.gamma as f32,
-            cfg.lambda as f32,
-        );
+        let reward = |x: &[f32], a: &[f32]| {
+            let t = target(x);
+            -((a[0] - t[0]).powi(2) + (a[1] - t[1]).powi(2))
+        };
+        fill_rollouts(&learner, &mut st, &mut rng, reward, true, false);
         learner.update(&st, &mut rng, None);
     }
     let after = mse_of_mean(&learner, &mut eval_rng);
@@ -127,27 +147,7 @@ fn symmetry_loss_makes_the_actor_equivariant() {
         let before = mirror_error(&learner, &mut ChaCha8Rng::seed_from_u64(1));
         let mut st = RolloutStorage::new(cfg.steps_per_env, cfg.num_envs, 2, 2, 2);
         for _ in 0..30 {
-            st.clear();
-            for _ in 0..cfg.steps_per_env {
-                let obs: Vec<f32> = (0..cfg.num_envs * 2)
-                    .map(|_| rng.random_range(-1.0..1.0))
-                    .collect();
-                let noise = vec![0.0f32; cfg.num_envs * 2];
-                let out = learner.act(&obs, &obs, &noise);
-                let swapped: Vec<f32> = obs.chunks(2).flat_map(|x| [x[1], x[0]]).collect();
-                st.record_mirrored_obs(&swapped);
-                st.push(
-                    &obs,
-                    &obs,
-                    &out.actions,
-                    &out.log_probs,
-                    &out.values,
-                    &out.means,
-                    &vec![0.0; cfg.num_envs],
-                    &vec![1u8; cfg.num_envs],
-                );
-            }
-            st.compute_returns(&vec![0.0; cfg.num_envs], 0.99, 0.95);
+            fill_rollouts(&learner, &mut st, &mut rng, |_, _| 0.0, false, true);
             let stats = learner.update(&st, &mut rng, None);
             assert_eq!(stats.symmetry_loss > 0.0, coef > 0.0);
         }
