@@ -1,7 +1,7 @@
 //! `drdp expert …`: train the AMP expert (resumable) and evaluate it on the study's targets.
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use drdp_eval::{evaluate, Target};
+use drdp_eval::Target;
 use drdp_rl::config::ExpertConfig;
 use drdp_rl::policy::ExpertPolicy;
 use drdp_rl::runner::Runner;
@@ -54,6 +54,31 @@ pub struct Episodes {
     threads: usize,
     #[arg(long)]
     assets: Option<PathBuf>,
+}
+
+impl Episodes {
+    /// Evaluates `policy` on `target`, under `cfg` when given (else the target's preset).
+    fn evaluate(
+        &self,
+        policy: &mut ExpertPolicy,
+        target: Target,
+        cfg: Option<drdp_sim::SimConfig>,
+    ) -> Result<drdp_eval::EvalResult> {
+        let assets = self.assets.clone().unwrap_or_else(default_assets_dir);
+        let cfg = match cfg {
+            Some(c) => c,
+            None => target.config()?,
+        };
+        Ok(drdp_eval::evaluate_with(
+            policy,
+            target,
+            cfg,
+            self.envs,
+            self.seed,
+            self.threads,
+            &assets,
+        )?)
+    }
 }
 
 #[derive(Args)]
@@ -145,40 +170,26 @@ fn train(a: TrainArgs) -> Result<()> {
 }
 
 fn eval(a: EvalArgs) -> Result<()> {
-    let assets = a.episodes.assets.clone().unwrap_or_else(default_assets_dir);
     let target = Target::parse(&a.target)?;
     let mut policy = ExpertPolicy::load(&a.checkpoint)
         .with_context(|| format!("loading the expert from {}", a.checkpoint.display()))?;
-    let result = if let Some(c) = &a.command {
-        let v: Vec<f64> = c
-            .split(',')
-            .map(|x| x.trim().parse::<f64>())
-            .collect::<Result<_, _>>()
-            .context("--command must be vx,vy,yaw_rate")?;
-        anyhow::ensure!(v.len() == 3, "--command must be vx,vy,yaw_rate");
-        let mut cfg = target.config()?;
-        cfg.commands.lin_vel_x_mps = drdp_sim::config::Range::point(v[0]);
-        cfg.commands.lin_vel_y_mps = drdp_sim::config::Range::point(v[1]);
-        cfg.commands.ang_vel_yaw_radps = drdp_sim::config::Range::point(v[2]);
-        drdp_eval::evaluate_with(
-            &mut policy,
-            target,
-            cfg,
-            a.episodes.envs,
-            a.episodes.seed,
-            a.episodes.threads,
-            &assets,
-        )?
-    } else {
-        evaluate(
-            &mut policy,
-            target,
-            a.episodes.envs,
-            a.episodes.seed,
-            a.episodes.threads,
-            &assets,
-        )?
+    let cfg = match &a.command {
+        Some(c) => {
+            let v: Vec<f64> = c
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .context("--command must be vx,vy,yaw_rate")?;
+            anyhow::ensure!(v.len() == 3, "--command must be vx,vy,yaw_rate");
+            let mut cfg = target.config()?;
+            cfg.commands.lin_vel_x_mps = drdp_sim::config::Range::point(v[0]);
+            cfg.commands.lin_vel_y_mps = drdp_sim::config::Range::point(v[1]);
+            cfg.commands.ang_vel_yaw_radps = drdp_sim::config::Range::point(v[2]);
+            Some(cfg)
+        }
+        None => None,
     };
+    let result = a.episodes.evaluate(&mut policy, target, cfg)?;
     if a.json {
         println!("{}", serde_json::to_string(&result)?);
     } else {
@@ -216,7 +227,6 @@ fn best_snapshot(results: &[&drdp_eval::EvalResult], min_success: f64) -> Option
 
 fn rank(a: RankArgs) -> Result<()> {
     use std::io::Write;
-    let assets = a.episodes.assets.clone().unwrap_or_else(default_assets_dir);
     let target = Target::parse(&a.target)?;
     let dir = a.run.join("snapshots");
     let mut snaps: Vec<String> = std::fs::read_dir(&dir)
@@ -271,14 +281,7 @@ fn rank(a: RankArgs) -> Result<()> {
         let path = dir.join(s);
         let mut policy = ExpertPolicy::load(&path)
             .with_context(|| format!("loading the expert from {}", path.display()))?;
-        let result = evaluate(
-            &mut policy,
-            target,
-            a.episodes.envs,
-            a.episodes.seed,
-            a.episodes.threads,
-            &assets,
-        )?;
+        let result = a.episodes.evaluate(&mut policy, target, None)?;
         let r = Ranked {
             snapshot: s.clone(),
             result,
