@@ -3,14 +3,16 @@
 //!
 //! Why: a policy trained without it can settle into an asymmetric gait — the quick expert's
 //! first stages walked ~7° crabwise at a straight-ahead command — although the robot, the
-//! reference clips and the command distribution are all mirror-symmetric. The PPO learner
-//! can add a symmetry loss ‖π(M_o·o) − M_a·π(o)‖² built from these maps (rsl_rl's
-//! "mirror loss", Mittal et al. 2024).
+//! reference clips and the command distribution are mirror-symmetric. The PPO learner can add
+//! a symmetry loss ‖π(M_o·o) − M_a·π(o)‖² built from these maps (rsl_rl's "mirror loss",
+//! `ppo.symmetry_coef`). (Fine-tuning the shipped expert with it did not remove the bias:
+//! BENCHMARKS.md, stage 5.)
 //!
 //! Under the reflection y → −y: joints about x (roll) and z (yaw, torso) change sign, joints
 //! about y (pitch, knee, ankle, elbow) keep it, and left and right swap. Menagerie's H1 has
 //! the same axes on both sides and mirrored body frames (e.g. the shoulder quats ±0.216), so
-//! this holds exactly; the test drives the physics to check it.
+//! the maps are exact for its kinematics; its link inertias are mirror images only to ~1 %
+//! (the physics test drives two H1s with mirrored actions and bounds the difference).
 use crate::env::{ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
 use crate::model::NUM_JOINTS;
 
