@@ -153,8 +153,13 @@ fn train(a: TrainArgs) -> Result<()> {
     );
     runner.run(|s| {
         bar.set_position(s.iteration as u64);
+        let mirror = if s.update.symmetry_loss > 0.0 {
+            format!("  mirror {:.3}", s.update.symmetry_loss)
+        } else {
+            String::new()
+        };
         bar.set_message(format!(
-            "{:.0} steps/s  return {:.2}  ep {:.1}s  track {:.2} m/s  style {:.2}  disc acc {:.2}/{:.2}  std {:.2}",
+            "{:.0} steps/s  return {:.2}  ep {:.1}s  track {:.2} m/s  style {:.2}  disc acc {:.2}/{:.2}  std {:.2}{mirror}",
             s.steps_per_s, s.mean_return, s.mean_episode_length_s, s.tracking_error, s.style_reward,
             s.update.disc_expert_accuracy, s.update.disc_policy_accuracy, s.update.action_std
         ));
