@@ -164,9 +164,8 @@ impl Trainer {
         data: Dataset,
         device: Device,
     ) -> Result<Trainer, tch::TchError> {
-        tch::manual_seed(cfg.seed as i64);
         let vs = nn::VarStore::new(device);
-        let mut model = Denoiser::new(&vs.root(), &cfg.model);
+        let mut model = drdp_nn::seeded(cfg.seed as i64, || Denoiser::new(&vs.root(), &cfg.model));
         model.bf16_matmul = cfg.bf16_matmul;
         let params: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
         let opt = Adam::adamw(params, cfg.beta1, cfg.beta2, cfg.weight_decay);
@@ -250,17 +249,20 @@ impl Trainer {
     pub fn train_step(&mut self) -> f64 {
         let seed = step_seed(self.cfg.seed, self.step);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        tch::manual_seed(seed as i64 & i64::MAX);
         let (obs, cmd, x0) = self.batch(&mut rng);
         let b = self.cfg.batch as usize;
         let t: Vec<usize> = (0..b)
             .map(|_| rng.random_range(0..self.sched.train_steps()))
             .collect();
-        let noise = Tensor::randn(x0.size(), (Kind::Float, self.device));
-        let xt = self.sched.add_noise(&x0, &noise, &t);
         let tt = Tensor::from_slice(&t.iter().map(|&v| v as i64).collect::<Vec<_>>())
             .to_device(self.device);
-        let pred = self.model.forward(&xt, &tt, &obs, &cmd, true);
+        // The noise and the dropout masks come from libtorch's generator, seeded per step.
+        let (noise, pred) = drdp_nn::seeded(seed as i64 & i64::MAX, || {
+            let noise = Tensor::randn(x0.size(), (Kind::Float, self.device));
+            let xt = self.sched.add_noise(&x0, &noise, &t);
+            let pred = self.model.forward(&xt, &tt, &obs, &cmd, true);
+            (noise, pred)
+        });
         let target = match self.cfg.prediction {
             Prediction::Epsilon => noise,
             Prediction::Sample => x0,

@@ -5,8 +5,11 @@
 //!   (tch's built-in optimizers cannot save their state).
 //! - `weights`: a safetensors file into a VarStore, by name, with clear mismatch errors.
 //! - `device`: `--device cpu|cuda|auto`, loading libtorch's CUDA backend on demand.
+//! - `rng`: libtorch's one random generator, held while a seeded piece of work draws from it.
 pub mod adam;
 pub mod device;
+pub mod rng;
 pub mod weights;
 
 pub use adam::Adam;
+pub use rng::seeded;

@@ -79,18 +79,20 @@ impl Learner {
         amp: Option<(&AmpConfig, usize)>,
         seed: u64,
     ) -> Learner {
-        tch::manual_seed(seed as i64);
         let vs = nn::VarStore::new(Device::Cpu);
         let root = vs.root();
-        let ac = ActorCritic::new(
-            &root,
-            obs_dim as i64,
-            critic_dim as i64,
-            act_dim as i64,
-            &cfg.hidden,
-            cfg.init_noise_std,
-        );
-        let disc = amp.map(|(a, dim)| Discriminator::new(&root, dim as i64, &a.disc_hidden));
+        let (ac, disc) = drdp_nn::seeded(seed as i64, || {
+            let ac = ActorCritic::new(
+                &root,
+                obs_dim as i64,
+                critic_dim as i64,
+                act_dim as i64,
+                &cfg.hidden,
+                cfg.init_noise_std,
+            );
+            let disc = amp.map(|(a, dim)| Discriminator::new(&root, dim as i64, &a.disc_hidden));
+            (ac, disc)
+        });
         let (trunk_wd, head_wd) = amp.map_or((0.0, 0.0), |(a, _)| {
             (a.trunk_weight_decay, a.head_weight_decay)
         });

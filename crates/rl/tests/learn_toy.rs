@@ -133,13 +133,12 @@ fn symmetry_loss_makes_the_actor_equivariant() {
         let mut learner = Learner::new(2, 2, 2, &cfg, None, 0);
         learner.set_action_mirror(&[1, 0], &[1.0, 1.0]);
         // The actor's output layer starts near zero (trivially symmetric): randomize it.
-        tch::manual_seed(2);
-        tch::no_grad(|| {
+        drdp_nn::seeded(2, || {
             let mut vars: Vec<_> = learner.vs.variables().into_iter().collect();
             vars.sort_by(|a, b| a.0.cmp(&b.0)); // a HashMap: fix the order of the draws
             for (name, mut p) in vars {
                 if name.starts_with("actor.") {
-                    p.copy_(&(p.randn_like() * 0.3));
+                    tch::no_grad(|| p.copy_(&(p.randn_like() * 0.3)));
                 }
             }
         });
