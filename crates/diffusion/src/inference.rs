@@ -248,7 +248,7 @@ mod tests {
 
     #[test]
     fn frozen_forward_equals_the_model() {
-        tch::manual_seed(3);
+        let _rng = drdp_nn::rng::hold(3);
         let cfg = ModelConfig {
             d_model: 32,
             heads: 4,

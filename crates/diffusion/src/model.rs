@@ -269,7 +269,7 @@ mod tests {
     /// the f32 weights.
     #[test]
     fn bf16_matmul_forward_is_close_and_trains_f32_weights() {
-        tch::manual_seed(7);
+        let _rng = drdp_nn::rng::hold(7);
         let cfg = ModelConfig {
             d_model: 32,
             heads: 4,

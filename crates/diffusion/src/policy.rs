@@ -270,7 +270,7 @@ mod tests {
     /// one leading step of it would be taken at t = 0.
     #[test]
     fn one_step_sample_prediction_returns_the_clipped_model_output() {
-        tch::manual_seed(5);
+        let _rng = drdp_nn::rng::hold(5);
         let cfg = ModelConfig {
             d_model: 16,
             heads: 2,

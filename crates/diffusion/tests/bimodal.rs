@@ -10,7 +10,7 @@ use tch::{Device, Kind, Tensor};
 
 #[test]
 fn samples_reproduce_both_modes() {
-    tch::manual_seed(0);
+    let _rng = drdp_nn::rng::hold(0);
     tch::set_num_threads(2);
     let cfg = ModelConfig {
         obs_dim: 4,

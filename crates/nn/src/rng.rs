@@ -2,15 +2,21 @@
 //! (weight initialization, training noise, dropout) must not interleave with another thread
 //! doing the same, or "same seed → same numbers" breaks as soon as two runs share a process
 //! (tests run in parallel threads). `seeded` holds the generator for the whole closure.
-use std::sync::Mutex;
+use std::sync::{Mutex, MutexGuard};
 
 static TORCH_RNG: Mutex<()> = Mutex::new(());
 
+/// libtorch's generator, seeded and held until the guard drops (for a whole test body).
+pub fn hold(seed: i64) -> MutexGuard<'static, ()> {
+    // A panic inside another holder leaves nothing to repair: the generator is reseeded here.
+    let held = TORCH_RNG.lock().unwrap_or_else(|p| p.into_inner());
+    tch::manual_seed(seed);
+    held
+}
+
 /// Seeds libtorch's generator and runs `f` while no other `seeded` call can draw from it.
 pub fn seeded<R>(seed: i64, f: impl FnOnce() -> R) -> R {
-    // A panic inside another holder leaves nothing to repair: the generator is reseeded here.
-    let _held = TORCH_RNG.lock().unwrap_or_else(|p| p.into_inner());
-    tch::manual_seed(seed);
+    let _held = hold(seed);
     f()
 }
 
