@@ -269,7 +269,7 @@ fn rank(a: RankArgs) -> Result<()> {
         .iter()
         .filter(|s| !done.iter().any(|r| &r.snapshot == *s))
         .collect();
-    let mut text: String = done
+    let text: String = done
         .iter()
         .map(|r| serde_json::to_string(r).expect("serializes") + "\n")
         .collect();
@@ -292,7 +292,6 @@ fn rank(a: RankArgs) -> Result<()> {
             result,
         };
         let line = serde_json::to_string(&r)? + "\n";
-        text.push_str(&line);
         let mut f = std::fs::OpenOptions::new()
             .append(true)
             .open(&cache)
@@ -346,15 +345,13 @@ mod tests {
     use super::*;
 
     fn result(success: f64, tracking: f64) -> drdp_eval::EvalResult {
-        let mut r: drdp_eval::EvalResult = serde_json::from_value(serde_json::json!({
+        serde_json::from_value(serde_json::json!({
             "target": "randomized", "policy": "x", "episodes": 1, "steps": 500,
             "success_rate": success, "success_rate_std": 0.0, "tracking": tracking,
             "tracking_std": 0.0, "smoothness": 0.0, "smoothness_std": 0.0,
             "mean_episode_length_s": 10.0
         }))
-        .unwrap();
-        r.metrics.tracking = tracking;
-        r
+        .unwrap()
     }
 
     #[test]

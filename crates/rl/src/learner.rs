@@ -188,6 +188,7 @@ impl Learner {
         let mut stats = UpdateStats::default();
         let mut count = 0.0;
         let mut order: Vec<usize> = (0..n).collect();
+        let mirror_on = self.cfg.symmetry_coef > 0.0 && !st.mirrored_obs.is_empty();
         for _ in 0..self.cfg.epochs {
             order.shuffle(rng);
             for k in 0..self.cfg.minibatches {
@@ -232,11 +233,7 @@ impl Learner {
                     self.cfg.clipped_value_loss,
                 );
                 let mut total = loss.total;
-                if let (Some((index, sign)), true, false) = (
-                    self.action_mirror.as_ref(),
-                    self.cfg.symmetry_coef > 0.0,
-                    st.mirrored_obs.is_empty(),
-                ) {
+                if let Some((index, sign)) = self.action_mirror.as_ref().filter(|_| mirror_on) {
                     // The mirrored state's action should be the mirrored action; the
                     // original side is the target (rsl_rl detaches it too).
                     let mirrored = self.ac.mean(&gather(&st.mirrored_obs, st.obs_dim, idx));

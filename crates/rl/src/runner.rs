@@ -603,7 +603,7 @@ impl Runner {
             write_tensors(&tmp.join("model.safetensors"), &tensors)?;
             write_json(&tmp.join("state.json"), &st)?;
             std::fs::write(tmp.join("config.toml"), self.cfg.to_toml()).map_err(|e| err(tmp, e))?;
-            if let (Some(rb), true) = (&self.replay, with_replay) {
+            if let Some(rb) = self.replay.as_ref().filter(|_| with_replay) {
                 write_tensors(
                     &tmp.join("replay.safetensors"),
                     &[("replay".to_string(), tch::Tensor::from_slice(&rb.data))],
