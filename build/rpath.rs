@@ -1,6 +1,6 @@
 //! Shared build script: embeds an rpath to the MuJoCo library folder so binaries, tests and
 //! benches run without LD_LIBRARY_PATH, and records where `.deps/` is for asset lookup.
-fn main() {
+pub fn main() {
     println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
     println!("cargo::rerun-if-env-changed=DRDP_DEPS_DIR");
     if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {

@@ -178,7 +178,30 @@ fn train(a: TrainArgs) -> Result<()> {
     };
     cfg.seed = a.seed;
     if let Some(s) = a.steps {
+        anyhow::ensure!(
+            cfg.epochs == 0.0,
+            "--steps {s}: the config sets `epochs = {}`, which decides the steps; drop one of the two",
+            cfg.epochs
+        );
         cfg.steps = s;
+    }
+    if let Some(p) = &a.config {
+        // `steps` beside `epochs` would be silently ignored: refuse it instead.
+        let text = std::fs::read_to_string(p).unwrap_or_default();
+        let keys: Vec<String> = if p.extension().is_some_and(|x| x == "json") {
+            serde_json::from_str::<serde_json::Map<String, serde_json::Value>>(&text)
+                .map(|m| m.keys().cloned().collect())
+                .unwrap_or_default()
+        } else {
+            toml::from_str::<toml::Table>(&text)
+                .map(|t| t.keys().cloned().collect())
+                .unwrap_or_default()
+        };
+        anyhow::ensure!(
+            !(cfg.epochs > 0.0 && keys.iter().any(|k| k == "steps")),
+            "{}: `steps` and `epochs` are both set; `epochs` decides the steps, so remove `steps`",
+            p.display()
+        );
     }
     if let Err(m) = cfg.validate() {
         anyhow::bail!(
@@ -203,7 +226,15 @@ fn train(a: TrainArgs) -> Result<()> {
     if device != tch::Device::Cpu {
         eprintln!("training on {device:?}");
     }
-    let mut trainer = Trainer::with_device(cfg.clone(), data, device)?;
+    let mut trainer = Trainer::with_device(cfg, data, device)?;
+    // With `epochs`, the trainer fixed the steps from the dataset's size.
+    let cfg = trainer.cfg.clone();
+    if cfg.epochs > 0.0 {
+        eprintln!(
+            "{} epochs of batch {}: {} steps",
+            cfg.epochs, cfg.batch, cfg.steps
+        );
+    }
     std::fs::create_dir_all(&a.out)?;
     let metrics_path = a.out.join("metrics.jsonl");
     let mut losses = Vec::new();

@@ -14,7 +14,7 @@ use clap::{Parser, Subcommand};
 #[derive(Parser)]
 #[command(
     name = "drdp",
-    version,
+    version = concat!(env!("CARGO_PKG_VERSION"), " (", env!("DRDP_COMMIT"), ")"),
     about = "Diffusion policies for humanoid control from domain-randomized demonstrations"
 )]
 struct Cli {

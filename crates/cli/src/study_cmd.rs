@@ -25,9 +25,10 @@ pub struct StudyArgs {
     stage: Option<String>,
     #[arg(long)]
     index: Option<usize>,
-    /// Stages run at once (each with the preset's threads). The numbers do not depend on it.
-    #[arg(long, default_value_t = 1)]
-    jobs: usize,
+    /// Stages run at once (each with the preset's threads; default: the preset's `jobs`, else
+    /// 1). The numbers do not depend on it.
+    #[arg(long)]
+    jobs: Option<usize>,
     #[arg(long)]
     json: bool,
 }
@@ -134,18 +135,14 @@ pub fn run_study(a: StudyArgs) -> Result<()> {
         None => g.stages(),
         Some("merge") => Vec::new(),
         Some(kind) => {
-            let all: Vec<Stage> = g
-                .stages()
-                .into_iter()
-                .filter(|s| {
-                    matches!(
-                        (kind, s),
-                        ("collect", Stage::Collect(_))
-                            | ("train", Stage::Train(_))
-                            | ("eval", Stage::Eval(_))
-                    )
-                })
-                .collect();
+            // By grid index (as cells.tsv and the Slurm arrays number them), not by position
+            // in the run order.
+            let all: Vec<Stage> = match kind {
+                "collect" => (0..g.datasets.len()).map(Stage::Collect).collect(),
+                "train" => (0..g.trains.len()).map(Stage::Train).collect(),
+                "eval" => (0..g.evals.len()).map(Stage::Eval).collect(),
+                _ => Vec::new(),
+            };
             if all.is_empty() {
                 bail!("--stage {kind}: choose collect, train, eval or merge");
             }
@@ -160,16 +157,15 @@ pub fn run_study(a: StudyArgs) -> Result<()> {
             }
         }
     };
-    run_stages(&study, &exe, &stages, a.jobs.max(1), a.stage.is_some())?;
+    let jobs = a.jobs.or(study.preset.jobs).unwrap_or(1).max(1);
+    run_stages(&study, &exe, &stages, jobs, a.stage.is_some())?;
     if a.stage.is_none() || a.stage.as_deref() == Some("merge") {
         let cells = study.write_results()?;
         if a.json {
             println!("{}", serde_json::to_string(&cells)?);
         } else {
-            println!(
-                "{}",
-                report::markdown(&study.preset.name, &cells, &Paper::load())
-            );
+            let paper = Paper::load().with_sizes(&study.preset.paper_size_map());
+            println!("{}", report::markdown(&study.preset.name, &cells, &paper));
             eprintln!(
                 "results: {} and results.json; report: drdp report {}",
                 study.dir.join("results.csv").display(),
@@ -200,15 +196,11 @@ fn run_stages(
     let g = &study.grid;
     let logs = study.dir.join("logs");
     std::fs::create_dir_all(&logs)?;
-    let mut todo: Vec<Stage> = stages
-        .iter()
-        .copied()
-        .filter(|s| !study.is_done(*s))
-        .collect();
+    let mut todo: Vec<Stage> = study.needed(stages);
     let total = stages.len();
     let skipped = total - todo.len();
     if skipped > 0 {
-        eprintln!("{skipped} of {total} stages already finished; skipping them");
+        eprintln!("{skipped} of {total} stages already finished or not needed by what is left; skipping them");
     }
     let mut running: Vec<Running> = Vec::new();
     let mut finished = skipped;
@@ -306,6 +298,12 @@ fn run_stages(
             }
         }
         finished += 1;
+        study.record_timing(
+            r.stage,
+            r.started.elapsed().as_secs_f64(),
+            jobs,
+            env!("DRDP_COMMIT"),
+        )?;
         eprintln!(
             "    done: {label} in {:.1} s (study {:.0} s)",
             r.started.elapsed().as_secs_f64(),
@@ -316,16 +314,23 @@ fn run_stages(
 }
 
 pub fn run_report(a: ReportArgs) -> Result<()> {
-    let (name, cells) = drdp_eval::study::read_results(&a.study)?;
+    let results = drdp_eval::study::read_results(&a.study)?;
+    let (name, cells) = (results.study.clone(), results.cells.clone());
     let out = a.out.unwrap_or_else(|| a.study.join("report"));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let paper = Paper::load();
-    let md = report::markdown(&name, &cells, &paper);
+    let paper = Paper::load().with_sizes(&results.paper_sizes);
+    let timings = drdp_eval::study::read_timings(&a.study);
+    let md = report::markdown(&name, &cells, &paper)
+        + &report::comparison::markdown(&cells, &paper, &timings);
     write_atomic(&out.join("report.md"), md.as_bytes())?;
-    write_atomic(
-        &out.join("tables.tex"),
-        report::latex(&cells, &paper).as_bytes(),
-    )?;
+    let tex = report::latex(&cells, &paper) + &report::comparison::latex(&cells, &paper);
+    write_atomic(&out.join("report.tex"), tex.as_bytes())?;
+    if let Some(cmp) = report::comparison::comparison(&cells, &paper) {
+        write_atomic(
+            &out.join("comparison.json"),
+            serde_json::to_string_pretty(&cmp)?.as_bytes(),
+        )?;
+    }
     write_atomic(
         &out.join("tables.csv"),
         report::csv(&cells, &paper).as_bytes(),
@@ -400,7 +405,7 @@ pub fn run_report(a: ReportArgs) -> Result<()> {
     )?;
     println!("{md}");
     eprintln!(
-        "report: {} and {} (tables.tex, tables.csv{})",
+        "report: {} and {} (report.tex, tables.csv{})",
         out.join("index.html").display(),
         out.join("report.md").display(),
         plots

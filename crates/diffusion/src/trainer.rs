@@ -36,8 +36,13 @@ pub struct TrainConfig {
     /// `model::lin`). Off: SPEC's f32 training.
     pub bf16_matmul: bool,
     pub batch: i64,
-    /// Gradient steps.
+    /// Gradient steps (when `epochs` is 0).
     pub steps: u64,
+    /// > 0: train for this many passes over the dataset instead, steps = ⌈epochs · frames /
+    /// batch⌉ (fixed when the trainer is built). The paper's training time grows with the
+    /// dataset (1.4 h for 500K, 5 h for 2M, 23 h for 8M on a V100: about the same number of
+    /// epochs), so a study's size axis is more data *and* more steps. 0: `steps` decides.
+    pub epochs: f64,
     pub learning_rate: f64,
     pub weight_decay: f64,
     pub beta1: f64,
@@ -62,6 +67,7 @@ impl Default for TrainConfig {
             bf16_matmul: false,
             batch: 256,
             steps: 20_000,
+            epochs: 0.0,
             learning_rate: 1e-4,
             weight_decay: 1e-3,
             beta1: 0.9,
@@ -88,6 +94,11 @@ impl TrainConfig {
         check(self.diffusion_steps >= 1, "diffusion_steps", "≥ 1")?;
         check(self.batch >= 1, "batch", "≥ 1")?;
         check(self.steps >= 1, "steps", "≥ 1")?;
+        check(
+            self.epochs.is_finite() && self.epochs >= 0.0,
+            "epochs",
+            "≥ 0 (0: `steps` decides)",
+        )?;
         check(self.learning_rate > 0.0, "learning_rate", "> 0")?;
         check(self.weight_decay >= 0.0, "weight_decay", "≥ 0")?;
         check((0.0..1.0).contains(&self.beta1), "beta1", "in [0, 1)")?;
@@ -111,6 +122,16 @@ impl TrainConfig {
             "model.d_model",
             "a multiple of model.heads",
         )
+    }
+
+    /// The gradient steps for a dataset of `frames` frames: `steps`, or with `epochs` > 0
+    /// ⌈epochs · frames / batch⌉ (at least 1).
+    pub fn steps_for(&self, frames: usize) -> u64 {
+        if self.epochs > 0.0 {
+            ((self.epochs * frames as f64 / self.batch as f64).ceil() as u64).max(1)
+        } else {
+            self.steps
+        }
     }
 }
 
@@ -164,6 +185,8 @@ impl Trainer {
         data: Dataset,
         device: Device,
     ) -> Result<Trainer, tch::TchError> {
+        let mut cfg = cfg;
+        cfg.steps = cfg.steps_for(data.frames());
         let vs = nn::VarStore::new(device);
         let mut model = drdp_nn::seeded(cfg.seed as i64, || Denoiser::new(&vs.root(), &cfg.model));
         model.bf16_matmul = cfg.bf16_matmul;
@@ -396,6 +419,26 @@ impl Trainer {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn epochs_set_the_steps_from_the_dataset_size() {
+        let mut c = TrainConfig {
+            batch: 256,
+            steps: 4000,
+            ..TrainConfig::default()
+        };
+        assert_eq!(c.steps_for(1_000_000), 4000, "epochs 0: steps decides");
+        c.epochs = 5.0;
+        // 5 · 25 000 / 256 = 488.28… → 489; four times the data, four times the steps.
+        assert_eq!(c.steps_for(25_000), 489);
+        assert_eq!(c.steps_for(100_000), 1954);
+        assert_eq!(c.steps_for(400_000), 7813);
+        assert_eq!(c.steps_for(0), 1, "at least one step");
+        c.epochs = -1.0;
+        assert!(c.validate().unwrap_err().contains("`epochs`"));
+        c.epochs = f64::NAN;
+        assert!(c.validate().is_err());
+    }
 
     #[test]
     fn validate_names_the_bad_key() {

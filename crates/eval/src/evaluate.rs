@@ -81,9 +81,19 @@ pub fn evaluate_with(
     for e in 0..envs {
         policy.reset_env(e);
     }
+    let mut active = vec![true; envs];
     for _ in 0..steps {
+        // One episode per env: an env whose episode ended is no longer stepped (its reset
+        // copy would be discarded), and the evaluation stops once every episode is over. The
+        // policy still acts on the whole batch, so its random draws do not depend on it.
+        for (a, ep) in active.iter_mut().zip(&eps) {
+            *a = !ep.finished;
+        }
+        if !active.iter().any(|a| *a) {
+            break;
+        }
         policy.act(&venv.obs, &venv.privileged, &mut actions);
-        venv.step(&actions)?;
+        venv.step_active(&actions, Some(&active))?;
         for (e, ep) in eps.iter_mut().enumerate() {
             // An env that just ended was reset: read its last state from the terminal buffer.
             let ended = venv.terminated[e] == 1 || venv.timed_out[e] == 1;

@@ -6,7 +6,11 @@
 //! - `evaluate`: N environments, one episode each, any `BatchPolicy`.
 //! - `study`: the grid (setups × sizes × seeds × targets) from a preset, its stages and
 //!   their completion markers, the results table, and the Slurm job-array script.
-//! - `report`: the paper-layout tables (Markdown, LaTeX, CSV) with the paper's numbers beside.
+//! - `report`: the paper-layout tables (Markdown, LaTeX, CSV) with the paper's numbers beside,
+//!   and the comparison with the paper (`report::comparison`).
+//! - `compare`: the comparison's statistics (Spearman with ties, Wilson intervals) and the
+//!   paper's claims as checks with verdicts.
+pub mod compare;
 pub mod evaluate;
 pub mod metrics;
 pub mod report;

@@ -39,10 +39,19 @@ pub struct StudyPreset {
     pub setups: Vec<String>,
     /// Dataset sizes: 500K, 2M, 8M or numbers of transitions.
     pub sizes: Vec<String>,
+    /// The paper's size each entry of `sizes` stands for, in order (500K, 2M, 8M), so the
+    /// report can set a scaled-down study beside the paper's tables. Empty: a size stands for
+    /// the paper's size of the same name, if any.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub paper_sizes: Vec<String>,
     /// Diffusion-policy training seeds (the paper: 3).
     pub seeds: Vec<u64>,
     /// Evaluation targets: flat, randomized.
     pub targets: Vec<String>,
+    /// Stages run at once when `drdp study` is given no `--jobs` (each with the threads its
+    /// section names). It does not change any number, so a study folder does not record it.
+    #[serde(default, skip_serializing)]
+    pub jobs: Option<usize>,
     #[serde(default)]
     pub collect: CollectSection,
     pub dp: DpSection,
@@ -145,6 +154,22 @@ impl Default for SlurmSection {
 }
 
 impl StudyPreset {
+    /// Our size label → the paper's size it stands for (`paper_sizes`, or the same name).
+    pub fn paper_size_map(&self) -> std::collections::BTreeMap<String, String> {
+        self.sizes
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| {
+                let p = self.paper_sizes.get(i).cloned().or_else(|| {
+                    crate::compare::PAPER_SIZES
+                        .contains(&s.as_str())
+                        .then(|| s.clone())
+                })?;
+                Some((s.clone(), p))
+            })
+            .collect()
+    }
+
     /// Reads and validates a preset; relative paths are resolved against its folder.
     pub fn from_file(path: &Path) -> Result<StudyPreset, StudyError> {
         let text = std::fs::read_to_string(path).map_err(|e| err(path, e))?;
@@ -185,6 +210,23 @@ impl StudyPreset {
         for t in &self.targets {
             Target::parse(t).map_err(|e| format!("targets: {e}"))?;
         }
+        if !self.paper_sizes.is_empty() {
+            if self.paper_sizes.len() != self.sizes.len() {
+                return Err(format!(
+                    "`paper_sizes` has {} entries for {} sizes; give one per size, in order",
+                    self.paper_sizes.len(),
+                    self.sizes.len()
+                ));
+            }
+            for p in &self.paper_sizes {
+                if !crate::compare::PAPER_SIZES.contains(&p.as_str()) {
+                    return Err(format!(
+                        "paper_sizes: `{p}` is not one of the paper's sizes {:?}",
+                        crate::compare::PAPER_SIZES
+                    ));
+                }
+            }
+        }
         let dup = |v: Vec<String>| {
             let mut s = v.clone();
             s.sort();
@@ -197,6 +239,9 @@ impl StudyPreset {
             || dup(self.seeds.iter().map(|s| s.to_string()).collect())
         {
             return Err("setups, sizes, seeds and targets must not repeat an entry".into());
+        }
+        if self.jobs == Some(0) {
+            return Err("`jobs` must be ≥ 1".into());
         }
         for (key, v) in [
             ("collect.envs", self.collect.envs),
@@ -316,13 +361,37 @@ impl Grid {
         })
     }
 
-    /// Every stage in an order that respects the dependencies.
+    /// Every stage in an order that respects the dependencies, cell by cell: the expert's
+    /// evaluations, then per dataset its collection, its policies' trainings and their
+    /// evaluations. A study stopped part-way thus leaves whole table cells finished (whose
+    /// evaluation files alone let a later run skip them; see `Study::needed`), not a layer of
+    /// datasets with nothing evaluated.
     pub fn stages(&self) -> Vec<Stage> {
-        (0..self.datasets.len())
-            .map(Stage::Collect)
-            .chain((0..self.trains.len()).map(Stage::Train))
-            .chain((0..self.evals.len()).map(Stage::Eval))
-            .collect()
+        let mut out: Vec<Stage> = (0..self.evals.len())
+            .filter(|&e| self.evals[e].policy == Evaluated::Expert)
+            .map(Stage::Eval)
+            .collect();
+        for d in 0..self.datasets.len() {
+            out.push(Stage::Collect(d));
+            for t in (0..self.trains.len()).filter(|&t| self.trains[t].dataset == d) {
+                out.push(Stage::Train(t));
+                out.extend(
+                    (0..self.evals.len())
+                        .filter(|&e| self.evals[e].policy == Evaluated::Dp(t))
+                        .map(Stage::Eval),
+                );
+            }
+        }
+        out
+    }
+
+    /// The stage kind's name, as `--stage` takes it.
+    pub fn kind(s: Stage) -> &'static str {
+        match s {
+            Stage::Collect(_) => "collect",
+            Stage::Train(_) => "train",
+            Stage::Eval(_) => "eval",
+        }
     }
 
     /// The stage that must be finished before `s` can start.
@@ -377,8 +446,9 @@ impl Study {
             std::fs::read_to_string(&preset.dp.config).map_err(|e| err(&preset.dp.config, e))?;
         if rec.exists() {
             let text = std::fs::read_to_string(&rec).map_err(|e| err(&rec, e))?;
-            let old: StudyPreset = serde_json::from_str(&text)
+            let mut old: StudyPreset = serde_json::from_str(&text)
                 .map_err(|e| err(&rec, format!("malformed study record: {e}")))?;
+            old.jobs = preset.jobs;
             if old != preset {
                 return Err(err(
                     &dir,
@@ -418,6 +488,39 @@ impl Study {
         self.dir
             .join("eval")
             .join(format!("{}.json", self.grid.evals[i].id))
+    }
+
+    /// The stages of `stages` that still have to run: an evaluation whose result is missing,
+    /// a training some missing evaluation needs (and whose completion marker is missing), a
+    /// collection some such training needs. So a finished cell is never redone, even when
+    /// its dataset or checkpoint was deleted to free disk or was never copied to this machine.
+    pub fn needed(&self, stages: &[Stage]) -> Vec<Stage> {
+        let g = &self.grid;
+        let eval_missing: Vec<bool> = (0..g.evals.len())
+            .map(|e| !self.is_done(Stage::Eval(e)))
+            .collect();
+        let train_needed: Vec<bool> = (0..g.trains.len())
+            .map(|t| {
+                !self.is_done(Stage::Train(t))
+                    && (0..g.evals.len())
+                        .any(|e| eval_missing[e] && g.evals[e].policy == Evaluated::Dp(t))
+            })
+            .collect();
+        let collect_needed: Vec<bool> = (0..g.datasets.len())
+            .map(|d| {
+                !self.is_done(Stage::Collect(d))
+                    && (0..g.trains.len()).any(|t| train_needed[t] && g.trains[t].dataset == d)
+            })
+            .collect();
+        stages
+            .iter()
+            .copied()
+            .filter(|s| match *s {
+                Stage::Collect(d) => collect_needed[d],
+                Stage::Train(t) => train_needed[t],
+                Stage::Eval(e) => eval_missing[e],
+            })
+            .collect()
     }
 
     /// Whether a stage's output is complete on disk.
@@ -520,6 +623,39 @@ impl Study {
         }
     }
 
+    /// Appends one line to `timings.jsonl`: the stage, its kind, its wall time and how many
+    /// stages ran at once (the times of a `--jobs 2` run share the cores).
+    pub fn record_timing(
+        &self,
+        st: Stage,
+        seconds: f64,
+        jobs: usize,
+        drdp: &str,
+    ) -> Result<(), StudyError> {
+        use std::io::Write;
+        let p = self.dir.join(TIMINGS);
+        let line = serde_json::to_string(&StageTiming {
+            stage: self.grid.label(st),
+            kind: Grid::kind(st).into(),
+            seconds,
+            jobs,
+            drdp: drdp.into(),
+            transitions: match st {
+                Stage::Collect(d) => Some(self.grid.datasets[d].size),
+                _ => None,
+            },
+        })
+        .expect("json");
+        let mut f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&p)
+            .map_err(|e| err(&p, e))?;
+        writeln!(f, "{line}")
+            .and_then(|_| f.sync_data())
+            .map_err(|e| err(&p, format!("write failed (disk full?): {e}")))
+    }
+
     /// Reads every finished evaluation into result rows (unfinished ones are left out).
     pub fn results(&self) -> Vec<ResultRow> {
         let mut rows = Vec::new();
@@ -549,6 +685,7 @@ impl Study {
                 tracking: r.metrics.tracking,
                 smoothness: r.metrics.smoothness,
                 episodes: r.episodes,
+                mean_episode_steps: r.mean_episode_length_s / e.target.policy_dt_s(),
             });
         }
         rows
@@ -560,13 +697,46 @@ impl Study {
         let rows = self.results();
         let cells = aggregate(&rows);
         write_atomic(&self.dir.join("results.csv"), rows_csv(&rows).as_bytes())?;
-        let j = serde_json::json!({"study": self.preset.name, "rows": rows, "cells": cells});
+        let j = serde_json::json!({
+            "study": self.preset.name,
+            "paper_sizes": self.preset.paper_size_map(),
+            "rows": rows,
+            "cells": cells,
+        });
         write_atomic(
             &self.dir.join("results.json"),
             serde_json::to_string_pretty(&j).expect("json").as_bytes(),
         )?;
         Ok(cells)
     }
+}
+
+/// One stage's wall time (`timings.jsonl`, one line per finished stage).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StageTiming {
+    pub stage: String,
+    pub kind: String,
+    pub seconds: f64,
+    pub jobs: usize,
+    /// The drdp commit that ran the stage (`drdp --version`), so a study resumed with another
+    /// binary shows it.
+    #[serde(default)]
+    pub drdp: String,
+    /// A collection's dataset size (for transitions per second).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub transitions: Option<u64>,
+}
+
+pub const TIMINGS: &str = "timings.jsonl";
+
+/// The stage timings of a study folder (lines that do not parse — a torn last line after a
+/// kill — are skipped).
+pub fn read_timings(dir: &Path) -> Vec<StageTiming> {
+    std::fs::read_to_string(dir.join(TIMINGS))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
 }
 
 /// Written by `drdp dp train` when the last step's checkpoint is on disk.
@@ -607,11 +777,27 @@ pub struct ResultRow {
     pub tracking: f64,
     pub smoothness: f64,
     pub episodes: usize,
+    /// Control steps the episodes ran on average (500 when none falls): smoothness is a sum
+    /// over them, so a policy that falls early looks smooth unless divided by this.
+    #[serde(default)]
+    pub mean_episode_steps: f64,
+}
+
+impl ResultRow {
+    /// Successful episodes (the success rate is a fraction of whole episodes).
+    pub fn successes(&self) -> u64 {
+        (self.success_rate * self.episodes as f64).round() as u64
+    }
+
+    /// Σ‖a_t − a_{t−1}‖² per control step actually run.
+    pub fn smoothness_per_step(&self) -> f64 {
+        self.smoothness / self.mean_episode_steps.max(1.0)
+    }
 }
 
 /// A table cell: one (target, setup, size), mean ± std over its seeds. The expert has
 /// setup and size `None`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct CellResult {
     pub target: String,
     pub setup: Option<String>,
@@ -619,6 +805,16 @@ pub struct CellResult {
     pub seeds: usize,
     #[serde(flatten)]
     pub summary: Summary,
+    /// Successful episodes and episodes, pooled over the seeds (for a binomial interval).
+    #[serde(default)]
+    pub successes: u64,
+    #[serde(default)]
+    pub episodes: u64,
+    /// Smoothness per control step run: mean ± std over seeds.
+    #[serde(default)]
+    pub smoothness_per_step: f64,
+    #[serde(default)]
+    pub smoothness_per_step_std: f64,
 }
 
 /// Groups rows by (target, setup, size) in first-seen order; mean ± std over seeds.
@@ -632,9 +828,12 @@ pub fn aggregate(rows: &[ResultRow]) -> Vec<CellResult> {
     }
     keys.into_iter()
         .map(|(target, setup, size)| {
-            let per_seed: Vec<Summary> = rows
+            let mine: Vec<&ResultRow> = rows
                 .iter()
                 .filter(|r| r.target == target && r.setup == setup && r.size == size)
+                .collect();
+            let per_seed: Vec<Summary> = mine
+                .iter()
                 .map(|r| Summary {
                     success_rate: r.success_rate,
                     tracking: r.tracking,
@@ -642,23 +841,30 @@ pub fn aggregate(rows: &[ResultRow]) -> Vec<CellResult> {
                     ..Summary::default()
                 })
                 .collect();
+            let per_step: Vec<f64> = mine.iter().map(|r| r.smoothness_per_step()).collect();
+            let (sps, sps_std) = crate::metrics::mean_std(&per_step);
             CellResult {
                 target,
                 setup,
                 size,
                 seeds: per_seed.len(),
                 summary: Summary::over_seeds(&per_seed),
+                successes: mine.iter().map(|r| r.successes()).sum(),
+                episodes: mine.iter().map(|r| r.episodes as u64).sum(),
+                smoothness_per_step: sps,
+                smoothness_per_step_std: sps_std,
             }
         })
         .collect()
 }
 
 fn rows_csv(rows: &[ResultRow]) -> String {
-    let mut out =
-        String::from("policy,setup,size,seed,target,success_rate,tracking,smoothness,episodes\n");
+    let mut out = String::from(
+        "policy,setup,size,seed,target,success_rate,tracking,smoothness,episodes,mean_episode_steps\n",
+    );
     for r in rows {
         out += &format!(
-            "{},{},{},{},{},{},{},{},{}\n",
+            "{},{},{},{},{},{},{},{},{},{}\n",
             r.policy,
             r.setup.as_deref().unwrap_or(""),
             r.size.as_deref().unwrap_or(""),
@@ -667,19 +873,26 @@ fn rows_csv(rows: &[ResultRow]) -> String {
             r.success_rate,
             r.tracking,
             r.smoothness,
-            r.episodes
+            r.episodes,
+            r.mean_episode_steps
         );
     }
     out
 }
 
+/// A study's merged results as the report reads them (results.json).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct Results {
+    pub study: String,
+    /// Our size label → the paper's (see `StudyPreset::paper_sizes`).
+    #[serde(default)]
+    pub paper_sizes: std::collections::BTreeMap<String, String>,
+    pub rows: Vec<ResultRow>,
+    pub cells: Vec<CellResult>,
+}
+
 /// Reads results.json back (the report's input).
-pub fn read_results(dir: &Path) -> Result<(String, Vec<CellResult>), StudyError> {
-    #[derive(Deserialize)]
-    struct File {
-        study: String,
-        cells: Vec<CellResult>,
-    }
+pub fn read_results(dir: &Path) -> Result<Results, StudyError> {
     let p = dir.join("results.json");
     let text = std::fs::read_to_string(&p).map_err(|e| {
         err(
@@ -687,7 +900,5 @@ pub fn read_results(dir: &Path) -> Result<(String, Vec<CellResult>), StudyError>
             format!("{e}; run `drdp study` first (it writes this file)"),
         )
     })?;
-    let f: File =
-        serde_json::from_str(&text).map_err(|e| err(&p, format!("malformed results: {e}")))?;
-    Ok((f.study, f.cells))
+    serde_json::from_str(&text).map_err(|e| err(&p, format!("malformed results: {e}")))
 }

@@ -27,6 +27,13 @@ impl Target {
             Target::Randomized => "randomized",
         }
     }
+    /// The control period (s) of the target's env preset.
+    pub fn policy_dt_s(self) -> f64 {
+        self.config()
+            .expect("the embedded eval presets parse (tested)")
+            .control
+            .policy_dt_s()
+    }
     /// The env preset of the target (`configs/env/eval-*.toml`).
     pub fn config(self) -> Result<SimConfig, SimError> {
         SimConfig::preset(match self {

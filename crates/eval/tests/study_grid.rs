@@ -166,3 +166,139 @@ fn slurm_scripts_are_well_formed_and_cover_every_cell() {
         assert!(st.success(), "bash -n {}", f.display());
     }
 }
+
+#[test]
+fn stages_run_cell_by_cell_and_only_what_a_missing_result_needs() {
+    let d = tmp("needed");
+    let p = StudyPreset::from_file(&preset(&d, "\"none\", \"all\"")).unwrap();
+    let s = Study::open(&d.join("study"), p).unwrap();
+    let g = &s.grid;
+    let order = g.stages();
+    assert_eq!(
+        order.len(),
+        g.datasets.len() + g.trains.len() + g.evals.len()
+    );
+    // Expert evaluations first, then dataset 0's collection, its first training and that
+    // policy's two evaluations, before anything of dataset 1.
+    assert!(matches!(order[0], Stage::Eval(_)) && matches!(order[1], Stage::Eval(_)));
+    assert_eq!(order[2], Stage::Collect(0));
+    assert_eq!(order[3], Stage::Train(0));
+    assert!(matches!(
+        g.evals[match order[4] {
+            Stage::Eval(e) => e,
+            _ => panic!(),
+        }]
+        .policy,
+        Evaluated::Dp(0)
+    ));
+    let first_of_1 = order.iter().position(|x| *x == Stage::Collect(1)).unwrap();
+    assert!(order[..first_of_1].iter().all(|x| match x {
+        Stage::Train(t) => g.trains[*t].dataset == 0,
+        Stage::Eval(e) => match g.evals[*e].policy {
+            Evaluated::Dp(t) => g.trains[t].dataset == 0,
+            Evaluated::Expert => true,
+        },
+        Stage::Collect(c) => *c == 0,
+    }));
+    // Nothing done: everything is needed.
+    assert_eq!(s.needed(&order), order);
+    // Every evaluation of dataset 0's policies is on disk (its data and checkpoints are not):
+    // dataset 0, its trainings and their evaluations are skipped; the rest still runs.
+    let eval = |t: usize| -> Vec<usize> {
+        (0..g.evals.len())
+            .filter(|&e| g.evals[e].policy == Evaluated::Dp(t))
+            .collect()
+    };
+    let result = r#"{"target":"flat","policy":"dp","episodes":100,"steps":500,"success_rate":1.0,"success_rate_std":0.0,"tracking":0.1,"tracking_std":0.0,"smoothness":150.0,"smoothness_std":0.0,"mean_episode_length_s":10.0}"#;
+    std::fs::create_dir_all(s.dir.join("eval")).unwrap();
+    for t in (0..g.trains.len()).filter(|&t| g.trains[t].dataset == 0) {
+        for e in eval(t) {
+            std::fs::write(s.eval_file(e), result).unwrap();
+        }
+    }
+    let need = s.needed(&order);
+    assert!(!need.contains(&Stage::Collect(0)));
+    assert!(need.contains(&Stage::Collect(1)));
+    for t in 0..g.trains.len() {
+        assert_eq!(
+            need.contains(&Stage::Train(t)),
+            g.trains[t].dataset != 0,
+            "train {t}"
+        );
+    }
+    // One evaluation of a dataset-1 policy done: that policy still trains (its other
+    // evaluation needs it), and its dataset is still collected.
+    let t1 = (0..g.trains.len())
+        .find(|&t| g.trains[t].dataset == 1)
+        .unwrap();
+    std::fs::write(s.eval_file(eval(t1)[0]), result).unwrap();
+    let need = s.needed(&order);
+    assert!(need.contains(&Stage::Train(t1)) && need.contains(&Stage::Collect(1)));
+    assert!(!need.contains(&Stage::Eval(eval(t1)[0])));
+    // A training already finished is not redone, and its collection is not needed for it.
+    for t in (0..g.trains.len()).filter(|&t| g.trains[t].dataset == 1) {
+        std::fs::create_dir_all(s.dp_dir(t)).unwrap();
+        std::fs::write(s.dp_dir(t).join(TRAIN_DONE), "{}").unwrap();
+    }
+    let need = s.needed(&order);
+    assert!(!need.contains(&Stage::Collect(1)) && !need.contains(&Stage::Train(t1)));
+    assert!(need.contains(&Stage::Eval(eval(t1)[1])));
+    // Results: rows carry the episode length, cells the pooled successes.
+    let rows = s.results();
+    assert!(rows
+        .iter()
+        .all(|r| (r.mean_episode_steps - 500.0).abs() < 1e-9));
+    assert!(rows
+        .iter()
+        .all(|r| (r.smoothness_per_step() - 0.3).abs() < 1e-12));
+    let cells = drdp_eval::study::aggregate(&rows);
+    let c = cells
+        .iter()
+        .find(|c| {
+            c.setup.as_deref() == Some("none")
+                && c.size.as_deref() == Some("1K")
+                && c.target == "flat"
+        })
+        .unwrap();
+    assert_eq!((c.successes, c.episodes, c.seeds), (300, 300, 3));
+}
+
+#[test]
+fn paper_sizes_map_a_scaled_study_onto_the_papers_columns() {
+    let d = tmp("paper-sizes");
+    let p = preset(&d, "\"all\"");
+    let text = std::fs::read_to_string(&p).unwrap();
+    std::fs::write(
+        &p,
+        text.replace("seeds =", "paper_sizes = [\"500K\", \"2M\"]\nseeds ="),
+    )
+    .unwrap();
+    let pr = StudyPreset::from_file(&p).unwrap();
+    let m = pr.paper_size_map();
+    assert_eq!(m.get("1K").map(String::as_str), Some("500K"));
+    assert_eq!(m.get("2M").map(String::as_str), Some("2M"));
+    // Without the key, a size maps only to a paper size of the same name.
+    let plain = StudyPreset::from_file(&preset(&d, "\"all\""))
+        .unwrap()
+        .paper_size_map();
+    assert_eq!(plain.len(), 1);
+    assert_eq!(plain.get("2M").map(String::as_str), Some("2M"));
+    // A wrong count or an unknown size is refused, naming the key.
+    std::fs::write(
+        &p,
+        text.replace("seeds =", "paper_sizes = [\"500K\"]\nseeds ="),
+    )
+    .unwrap();
+    let e = StudyPreset::from_file(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("paper_sizes") && e.contains("1 entries for 2 sizes"),
+        "{e}"
+    );
+    std::fs::write(
+        &p,
+        text.replace("seeds =", "paper_sizes = [\"500K\", \"4M\"]\nseeds ="),
+    )
+    .unwrap();
+    let e = StudyPreset::from_file(&p).unwrap_err().to_string();
+    assert!(e.contains("paper_sizes") && e.contains("4M"), "{e}");
+}

@@ -151,7 +151,18 @@ impl VecEnv {
 
     /// Steps every env with `actions[env][ACTION_DIM]`; envs that end are reset at once.
     pub fn step(&mut self, actions: &[f32]) -> Result<()> {
+        self.step_active(actions, None)
+    }
+
+    /// As `step`, but envs with `active[env] == false` are left as they are (not stepped, no
+    /// reward, not ended): an evaluation that runs one episode per env stops paying for the
+    /// envs whose episode is over. The active envs evolve exactly as under `step` (each env
+    /// has its own state and random stream).
+    pub fn step_active(&mut self, actions: &[f32], active: Option<&[bool]>) -> Result<()> {
         check_len("actions", actions.len(), self.envs.len() * ACTION_DIM)?;
+        if let Some(a) = active {
+            check_len("active", a.len(), self.envs.len())?;
+        }
         let Self {
             envs,
             pool,
@@ -168,7 +179,11 @@ impl VecEnv {
                 .zip(privileged.par_chunks_mut(PRIVILEGED_DIM))
                 .zip(terminal_obs.par_chunks_mut(OBS_DIM))
                 .zip(terminal_privileged.par_chunks_mut(PRIVILEGED_DIM))
-                .map(|(((((env, a), o), p), to), tp)| {
+                .enumerate()
+                .map(|(i, (((((env, a), o), p), to), tp))| {
+                    if active.is_some_and(|m| !m[i]) {
+                        return (StepResult::default(), None);
+                    }
                     let r = env.step(a);
                     let mut ended = None;
                     if r.done() {

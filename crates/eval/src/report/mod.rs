@@ -6,7 +6,9 @@ use crate::study::CellResult;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
-const PAPER_TOML: &str = include_str!("../data/paper_results.toml");
+pub mod comparison;
+
+const PAPER_TOML: &str = include_str!("../../data/paper_results.toml");
 
 pub const METRICS: [(&str, &str); 3] = [
     ("success_rate", "Success rate"),
@@ -42,6 +44,8 @@ pub struct Paper {
     pub citation: String,
     setups: Vec<String>,
     targets: BTreeMap<String, BTreeMap<String, toml::Value>>,
+    /// A study's size label → the paper's size it stands for (`with_sizes`).
+    aliases: BTreeMap<String, String>,
 }
 
 impl Paper {
@@ -51,7 +55,40 @@ impl Paper {
             citation: f.citation,
             setups: f.setups,
             targets: f.targets,
+            aliases: BTreeMap::new(),
         }
+    }
+
+    /// The paper's numbers looked up under a study's size labels (e.g. `25K` → `500K`).
+    pub fn with_sizes(mut self, aliases: &BTreeMap<String, String>) -> Paper {
+        self.aliases = aliases.clone();
+        self
+    }
+
+    /// The paper's size a study's size label stands for, if any.
+    pub fn paper_size<'a>(&'a self, size: &'a str) -> Option<&'a str> {
+        if let Some(p) = self.aliases.get(size) {
+            return Some(p);
+        }
+        crate::compare::PAPER_SIZES.contains(&size).then_some(size)
+    }
+
+    /// The published (mean, std) of a DP cell under the paper's own size label.
+    pub fn published(
+        &self,
+        target: &str,
+        setup: &str,
+        size: &str,
+        metric: &str,
+    ) -> Option<(f64, f64)> {
+        let k = self.setups.iter().position(|s| s == setup)?;
+        let row = self
+            .targets
+            .get(target)?
+            .get(size)?
+            .get(metric)?
+            .as_array()?;
+        pair(row.get(k)?)
     }
 
     /// (mean, std) for a DP cell, or the expert when `setup`/`size` are `None`; `None` where
@@ -63,20 +100,18 @@ impl Paper {
         size: Option<&str>,
         metric: &str,
     ) -> Option<(f64, f64)> {
-        let t = self.targets.get(target)?;
-        let pair = |v: &toml::Value| -> Option<(f64, f64)> {
-            let a = v.as_array()?;
-            Some((a.first()?.as_float()?, a.get(1)?.as_float()?))
-        };
         match (setup, size) {
             (Some(setup), Some(size)) => {
-                let k = self.setups.iter().position(|s| s == setup)?;
-                let row = t.get(size)?.get(metric)?.as_array()?;
-                pair(row.get(k)?)
+                self.published(target, setup, self.paper_size(size)?, metric)
             }
-            _ => pair(t.get("expert")?.get(metric)?),
+            _ => pair(self.targets.get(target)?.get("expert")?.get(metric)?),
         }
     }
+}
+
+fn pair(v: &toml::Value) -> Option<(f64, f64)> {
+    let a = v.as_array()?;
+    Some((a.first()?.as_float()?, a.get(1)?.as_float()?))
 }
 
 fn metric_of(c: &CellResult, metric: &str) -> (f64, f64) {
@@ -342,6 +377,10 @@ mod tests {
                 smoothness: sm,
                 smoothness_std: 0.5,
             },
+            successes: (sr * 300.0).round() as u64,
+            episodes: 300,
+            smoothness_per_step: sm / 500.0,
+            smoothness_per_step_std: 0.0,
         }
     }
 
@@ -546,6 +585,7 @@ mod html_tests {
                 success_rate: 1.0,
                 ..Summary::default()
             },
+            ..CellResult::default()
         };
         let page = html(
             "t<1>",
