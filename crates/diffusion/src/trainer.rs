@@ -38,8 +38,8 @@ pub struct TrainConfig {
     pub batch: i64,
     /// Gradient steps (when `epochs` is 0).
     pub steps: u64,
-    /// > 0: train for this many passes over the dataset instead, steps = ⌈epochs · frames /
-    /// batch⌉ (fixed when the trainer is built). The paper's training time grows with the
+    /// Above 0: train for this many passes over the dataset instead, steps = ⌈epochs ·
+    /// frames / batch⌉ (fixed when the trainer is built). The paper's training time grows with the
     /// dataset (1.4 h for 500K, 5 h for 2M, 23 h for 8M on a V100: about the same number of
     /// epochs), so a study's size axis is more data *and* more steps. 0: `steps` decides.
     pub epochs: f64,

@@ -277,12 +277,12 @@ pub fn findings(ours: &dyn Lookup, paper: &dyn Lookup) -> Vec<Finding> {
         let best = |l: &dyn Lookup| -> Option<(f64, String)> {
             let mut b: Option<(f64, String)> = None;
             for s in l.setups() {
-                for r in 0..3 {
+                for (r, size) in PAPER_SIZES.iter().enumerate() {
                     if let Some(c) = l.cell(t, &s, r) {
                         if c.success >= BEST_MIN_SUCCESS
                             && b.as_ref().is_none_or(|(x, _)| c.tracking < *x)
                         {
-                            b = Some((c.tracking, format!("{s}, {}", PAPER_SIZES[r])));
+                            b = Some((c.tracking, format!("{s}, {size}")));
                         }
                     }
                 }

@@ -269,6 +269,29 @@ pub fn markdown(cells: &[CellResult], paper: &Paper, timings: &[StageTiming]) ->
     out
 }
 
+/// A table with a row per size and a column per setup; `text` writes one cell.
+fn setup_table(
+    cells: &[CellResult],
+    target: &str,
+    (setups, sizes): (&[String], &[String]),
+    text: impl Fn(&CellResult, &str, &str) -> String,
+) -> String {
+    let mut out = String::from("| Size |");
+    for s in setups {
+        out += &format!(" {} |", setup_title(s));
+    }
+    out += &format!("\n|---|{}\n", "---|".repeat(setups.len()));
+    for size in sizes {
+        out += &format!("| {size} |");
+        for s in setups {
+            let t = find(cells, target, s, size).map_or("—".into(), |c| text(c, s, size));
+            out += &format!(" {t} |");
+        }
+        out += "\n";
+    }
+    out
+}
+
 /// Per target: success with its Wilson interval, and smoothness per step and relative to the
 /// expert (ours and the paper's), for every DP cell.
 fn intervals_and_smoothness(cells: &[CellResult], paper: &Paper) -> String {
@@ -278,37 +301,20 @@ fn intervals_and_smoothness(cells: &[CellResult], paper: &Paper) -> String {
         if setups.is_empty() {
             continue;
         }
-        let head = |out: &mut String| {
-            *out += "| Size |";
-            for s in &setups {
-                *out += &format!(" {} |", setup_title(s));
-            }
-            *out += &format!("\n|---|{}\n", "---|".repeat(setups.len()));
-        };
         out += &format!(
             "\n### {target} target: success rate with its Wilson 95 % interval (pooled over seeds × episodes; the paper's in parentheses)\n\n"
         );
-        head(&mut out);
-        for size in &sizes {
-            out += &format!("| {size} |");
-            for s in &setups {
-                out += &match find(cells, target, s, size) {
-                    Some(c) => {
-                        let (lo, hi) = interval(c);
-                        let p = paper
-                            .value(target, Some(s), Some(size), "success_rate")
-                            .map(|p| format!(" ({:.2})", p.0))
-                            .unwrap_or_default();
-                        format!(
-                            " {:.2} [{lo:.2}, {hi:.2}] {}/{}{p} |",
-                            c.summary.success_rate, c.successes, c.episodes
-                        )
-                    }
-                    None => " — |".into(),
-                };
-            }
-            out += "\n";
-        }
+        out += &setup_table(cells, target, (&setups, &sizes), |c, s, size| {
+            let (lo, hi) = interval(c);
+            let p = paper
+                .value(target, Some(s), Some(size), "success_rate")
+                .map(|p| format!(" ({:.2})", p.0))
+                .unwrap_or_default();
+            format!(
+                "{:.2} [{lo:.2}, {hi:.2}] {}/{}{p}",
+                c.summary.success_rate, c.successes, c.episodes
+            )
+        });
         let e = expert(cells, target);
         let e_sum = e.map(|e| e.summary.smoothness);
         let e_step = e.map(|e| e.smoothness_per_step);
@@ -320,33 +326,23 @@ fn intervals_and_smoothness(cells: &[CellResult], paper: &Paper) -> String {
             num(e_step),
             e_sum.map_or("—".into(), |v| format!("{v:.1}"))
         );
-        head(&mut out);
-        for size in &sizes {
-            out += &format!("| {size} |");
-            for s in &setups {
-                out += &match find(cells, target, s, size) {
-                    Some(c) => {
-                        let ratio = |a: f64, b: Option<f64>| {
-                            b.filter(|b| *b > 0.0)
-                                .map_or("—".into(), |b| format!("×{:.2}", a / b))
-                        };
-                        let p = paper
-                            .value(target, Some(s), Some(size), "smoothness")
-                            .map(|p| format!("; paper {}", ratio(p.0, p_e)))
-                            .unwrap_or_default();
-                        format!(
-                            " {:.3} ± {:.3}; {} / {}{p} |",
-                            c.smoothness_per_step,
-                            c.smoothness_per_step_std,
-                            ratio(c.summary.smoothness, e_sum),
-                            ratio(c.smoothness_per_step, e_step)
-                        )
-                    }
-                    None => " — |".into(),
-                };
-            }
-            out += "\n";
-        }
+        let ratio = |a: f64, b: Option<f64>| {
+            b.filter(|b| *b > 0.0)
+                .map_or("—".into(), |b| format!("×{:.2}", a / b))
+        };
+        out += &setup_table(cells, target, (&setups, &sizes), |c, s, size| {
+            let p = paper
+                .value(target, Some(s), Some(size), "smoothness")
+                .map(|p| format!("; paper {}", ratio(p.0, p_e)))
+                .unwrap_or_default();
+            format!(
+                "{:.3} ± {:.3}; {} / {}{p}",
+                c.smoothness_per_step,
+                c.smoothness_per_step_std,
+                ratio(c.summary.smoothness, e_sum),
+                ratio(c.smoothness_per_step, e_step)
+            )
+        });
     }
     out
 }
@@ -441,4 +437,142 @@ pub fn latex(cells: &[CellResult], paper: &Paper) -> String {
     }
     out += "\\hline\n\\end{tabular}\n";
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metrics::Summary;
+
+    fn cell(target: &str, setup: Option<&str>, size: Option<&str>, sr: f64, tr: f64) -> CellResult {
+        CellResult {
+            target: target.into(),
+            setup: setup.map(Into::into),
+            size: size.map(Into::into),
+            seeds: 3,
+            summary: Summary {
+                success_rate: sr,
+                tracking: tr,
+                smoothness: 150.0,
+                ..Summary::default()
+            },
+            successes: (sr * 300.0).round() as u64,
+            episodes: 300,
+            smoothness_per_step: if sr > 0.5 { 0.3 } else { 1.2 },
+            smoothness_per_step_std: 0.01,
+        }
+    }
+
+    /// A scaled study of 3 setups at 2 sizes standing for the paper's 500K and 2M.
+    fn study() -> (Vec<CellResult>, Paper) {
+        let mut cells = vec![
+            cell("flat", None, None, 1.0, 0.13),
+            cell("randomized", None, None, 0.99, 0.18),
+        ];
+        for t in ["flat", "randomized"] {
+            for (size, ok) in [("25K", 0.0), ("100K", 1.0)] {
+                cells.push(cell(t, Some("none"), Some(size), 0.0, 1.0));
+                cells.push(cell(t, Some("perturbations"), Some(size), 0.5 * ok, 0.4));
+                cells.push(cell(t, Some("all"), Some(size), ok, 0.15));
+            }
+        }
+        let map = [("25K", "500K"), ("100K", "2M")]
+            .into_iter()
+            .map(|(a, b)| (a.to_string(), b.to_string()))
+            .collect();
+        (cells, Paper::load().with_sizes(&map))
+    }
+
+    #[test]
+    fn ranks_intervals_and_findings_against_the_paper() {
+        let (cells, paper) = study();
+        let cmp = comparison(&cells, &paper).unwrap();
+        assert_eq!(cmp.rank_agreement.len(), 4);
+        let r = cmp
+            .rank_agreement
+            .iter()
+            .find(|r| r.target == "flat" && r.size == "100K")
+            .unwrap();
+        assert_eq!((r.paper_size.as_str(), r.setups), ("2M", 3));
+        // Ours (0, 0.5, 1) vs the paper's flat 2M (none 0.0, perturbations 1.0, all 1.0):
+        // ranks (1, 2, 3) vs (1, 2.5, 2.5) → ρ = 1.5 / √(2 · 1.5) = 0.866.
+        let rho = r.spearman_success.unwrap();
+        assert!((rho - 1.5 / 3f64.sqrt()).abs() < 1e-12, "{rho}");
+        // Within ±0.1 of the paper: none (0 vs 0) and all (1 vs 1), not perturbations.
+        assert_eq!(r.within_0_1, 2);
+        // At 500K every paper success on the flat target but one is 0: ours is constant.
+        let small = cmp
+            .rank_agreement
+            .iter()
+            .find(|r| r.target == "flat" && r.size == "25K")
+            .unwrap();
+        assert_eq!(small.spearman_success, None);
+        assert_eq!(small.within_0_1, 3);
+        let md = markdown(&cells, &paper, &[]);
+        assert!(
+            md.contains("Sizes are matched by rank (25K ≙ 500K, 100K ≙ 2M)"),
+            "{md}"
+        );
+        assert!(md.contains("| flat | 100K (2M) | 3 | +0.87 |"), "{md}");
+        assert!(
+            md.contains("| flat | 25K (500K) | 3 | n/a (a side is constant) |"),
+            "{md}"
+        );
+        // The 500K claim is tested on our 3 setups and holds; 'scales need 8M' lacks cells.
+        assert!(
+            md.contains("| 500K fails for every setup | **reproduced** |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| Scales and init-state need 8M | **untested** |"),
+            "{md}"
+        );
+        // Wilson: 150 of 300 → [0.44, 0.56]; the paper's 1.00 beside it.
+        assert!(md.contains(" 0.50 [0.44, 0.56] 150/300 (1.00) |"), "{md}");
+        // Smoothness: per step, then the ratios to the expert (sum and per step).
+        assert!(
+            md.contains(" 0.300 ± 0.010; ×1.00 / ×1.00; paper ×1.08 |"),
+            "{md}"
+        );
+        let tex = latex(&cells, &paper);
+        assert!(tex.contains("flat & 100K (2M) & +0.87 &"), "{tex}");
+    }
+
+    #[test]
+    fn wall_time_by_stage_kind_and_collection_speed_per_setup() {
+        let t = |stage: &str, kind: &str, s: f64, n: Option<u64>| StageTiming {
+            stage: stage.into(),
+            kind: kind.into(),
+            seconds: s,
+            jobs: 2,
+            drdp: "abc".into(),
+            transitions: n,
+        };
+        let md = timing_markdown(&[
+            t(
+                "collect terrain+perturbations-40K",
+                "collect",
+                20.0,
+                Some(40_000),
+            ),
+            t(
+                "collect terrain+perturbations-160K",
+                "collect",
+                60.0,
+                Some(160_000),
+            ),
+            t("train all-40K-s1", "train", 100.0, None),
+            t("eval all-40K-s1-flat", "eval", 20.0, None),
+        ]);
+        assert!(
+            md.contains("| collect | 2 | 1.3 | 40 % | 40.0 | 60.0 |"),
+            "{md}"
+        );
+        assert!(md.contains("| train | 1 | 1.7 | 50 % |"), "{md}");
+        assert!(
+            md.contains("| Terrain + Perturb. | 200000 | 80 | 2500 |"),
+            "{md}"
+        );
+        assert!(timing_markdown(&[]).is_empty());
+    }
 }
