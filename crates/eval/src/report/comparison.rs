@@ -347,11 +347,21 @@ fn intervals_and_smoothness(cells: &[CellResult], paper: &Paper) -> String {
     out
 }
 
-/// Wall time by stage kind, and collection speed per setup.
+/// Wall time by stage kind, and collection speed per setup. A stage that ran more than once
+/// (redone on another machine after its outputs were lost) counts once, its last run.
 pub fn timing_markdown(timings: &[StageTiming]) -> String {
     if timings.is_empty() {
         return String::new();
     }
+    let mut last: Vec<&StageTiming> = Vec::new();
+    for t in timings {
+        match last.iter_mut().find(|x| x.stage == t.stage) {
+            Some(x) => *x = t,
+            None => last.push(t),
+        }
+    }
+    let timings: Vec<StageTiming> = last.into_iter().cloned().collect();
+    let timings = &timings[..];
     let total: f64 = timings.iter().map(|t| t.seconds).sum();
     let mut out = format!(
         "\n## Wall time\n\nFrom the study's `timings.jsonl` ({} stages, {:.2} h in all; stages that ran \
@@ -562,6 +572,8 @@ mod tests {
                 Some(160_000),
             ),
             t("train all-40K-s1", "train", 100.0, None),
+            t("eval all-40K-s1-flat", "eval", 50.0, None),
+            // Redone later: only this run counts.
             t("eval all-40K-s1-flat", "eval", 20.0, None),
         ]);
         assert!(
