@@ -180,6 +180,13 @@ fn label(target: &str, setup: &str, rank: usize) -> String {
     format!("{target}, {setup}, {}", PAPER_SIZES[rank])
 }
 
+/// Whether `l` has every setup at all three sizes on `target`.
+fn complete(l: &dyn Lookup, target: &str) -> bool {
+    l.setups()
+        .iter()
+        .all(|s| (0..3).all(|r| l.cell(target, s, r).is_some()))
+}
+
 /// The paper's six claims (paper §5; the list), each checked on `ours` with the
 /// paper's value beside every number.
 pub fn findings(ours: &dyn Lookup, paper: &dyn Lookup) -> Vec<Finding> {
@@ -303,9 +310,10 @@ pub fn findings(ours: &dyn Lookup, paper: &dyn Lookup) -> Vec<Finding> {
             paper: gap(paper).map(|(g, _)| g),
             pass: match (&o, ours.expert_tracking(t)) {
                 (Some((g, _)), _) => Some(*g <= TRACKS_WITHIN_MPS),
-                // No DP walks at all: the claim is tested, and fails.
-                (None, Some(_)) => Some(false),
-                (None, None) => None,
+                // No DP walks: the claim fails, once every cell is in (a study still running
+                // may walk at a size it has not reached).
+                (None, Some(_)) if complete(ours, t) => Some(false),
+                _ => None,
             },
         });
     }
@@ -461,6 +469,23 @@ mod tests {
             best.checks[0].what.contains("all, 8M"),
             "{}",
             best.checks[0].what
+        );
+        // Nothing walks yet and the largest size is still missing (a study part-way): the
+        // best-DP claim is untested, not failed; with every size in, it fails.
+        let mut partial = table(0.0, 0.25);
+        partial.cells.retain(|k, _| k.2 < 2);
+        for c in partial.cells.values_mut() {
+            c.success = 0.0;
+        }
+        assert_eq!(
+            find(&findings(&partial, &paper), "The best DP").verdict,
+            Verdict::Untested
+        );
+        let mut failing = table(0.0, 0.25);
+        failing.cells.values_mut().for_each(|c| c.success = 0.0);
+        assert_eq!(
+            find(&findings(&failing, &paper), "The best DP").verdict,
+            Verdict::Not
         );
         // Cells the table lacks (perturbations, scales, dynamics): untested, not failed.
         assert_eq!(find(&f, "Scales and init-state").verdict, Verdict::Untested);
