@@ -161,18 +161,33 @@ fn train(a: TrainArgs) -> Result<()> {
         Some(p) => {
             let text =
                 std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-            if p.extension().is_some_and(|x| x == "json") {
-                serde_json::from_str::<TrainConfig>(&text)
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
+            // The file's own keys, to tell a `steps` it sets from the default.
+            let (cfg, steps_set) = if p.extension().is_some_and(|x| x == "json") {
+                let cfg = serde_json::from_str::<TrainConfig>(&text)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+                let keys =
+                    serde_json::from_str::<serde_json::Map<String, serde_json::Value>>(&text)?;
+                (cfg, keys.contains_key("steps"))
             } else {
-                toml::from_str::<TrainConfig>(&text).map_err(|e| {
+                let cfg = toml::from_str::<TrainConfig>(&text).map_err(|e| {
                     anyhow::anyhow!(
                         "{}: {}",
                         p.display(),
                         e.to_string().trim().replace('\n', " ")
                     )
-                })?
-            }
+                })?;
+                (
+                    cfg,
+                    toml::from_str::<toml::Table>(&text)?.contains_key("steps"),
+                )
+            };
+            // `steps` beside `epochs` would be silently ignored: refuse it instead.
+            anyhow::ensure!(
+                !(cfg.epochs > 0.0 && steps_set),
+                "{}: `steps` and `epochs` are both set; `epochs` decides the steps, so remove `steps`",
+                p.display()
+            );
+            cfg
         }
         None => TrainConfig::default(),
     };
@@ -184,24 +199,6 @@ fn train(a: TrainArgs) -> Result<()> {
             cfg.epochs
         );
         cfg.steps = s;
-    }
-    if let Some(p) = &a.config {
-        // `steps` beside `epochs` would be silently ignored: refuse it instead.
-        let text = std::fs::read_to_string(p).unwrap_or_default();
-        let keys: Vec<String> = if p.extension().is_some_and(|x| x == "json") {
-            serde_json::from_str::<serde_json::Map<String, serde_json::Value>>(&text)
-                .map(|m| m.keys().cloned().collect())
-                .unwrap_or_default()
-        } else {
-            toml::from_str::<toml::Table>(&text)
-                .map(|t| t.keys().cloned().collect())
-                .unwrap_or_default()
-        };
-        anyhow::ensure!(
-            !(cfg.epochs > 0.0 && keys.iter().any(|k| k == "steps")),
-            "{}: `steps` and `epochs` are both set; `epochs` decides the steps, so remove `steps`",
-            p.display()
-        );
     }
     if let Err(m) = cfg.validate() {
         anyhow::bail!(
