@@ -1,5 +1,5 @@
 //! `drdp dp …`: diffusion-policy tools. So far: the noise schedule and the speed benchmark.
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use drdp_diffusion::inference::FrozenDenoiser;
 use drdp_diffusion::model::{Denoiser, ModelConfig};
@@ -125,6 +125,10 @@ pub struct BenchArgs {
     ddim_steps: usize,
     #[arg(long, default_value_t = 256)]
     batch: i64,
+    /// Also save the benchmarked (random, paper-size) model as a checkpoint folder, so that
+    /// `drdp export onnx --policy dp:DIR` can export the very network timed here.
+    #[arg(long)]
+    save: Option<std::path::PathBuf>,
     #[arg(long)]
     json: bool,
 }
@@ -439,6 +443,48 @@ fn replay(a: ReplayArgs) -> Result<()> {
     Ok(())
 }
 
+/// The bench's model as a checkpoint: its schedule (squaredcos, 100 steps, ε, leading DDIM)
+/// and identity normalization (limits ±1).
+fn save_bench_model(vs: &nn::VarStore, cfg: &ModelConfig, dir: &std::path::Path) -> Result<()> {
+    use drdp_diffusion::normalize::MinMax;
+    use drdp_diffusion::policy::CheckpointMeta;
+    use drdp_diffusion::trainer::{Normalizers, TrainConfig};
+    let unit = |d: i64| MinMax {
+        min: vec![-1.0; d as usize],
+        max: vec![1.0; d as usize],
+    };
+    let meta = CheckpointMeta {
+        train: TrainConfig {
+            model: cfg.clone(),
+            diffusion_steps: 100,
+            beta_schedule: BetaSchedule::SquaredcosCapV2,
+            clip_sample: true,
+            prediction: Default::default(),
+            ddim_spacing: Default::default(),
+            ..TrainConfig::default()
+        },
+        normalizers: Normalizers {
+            obs: unit(cfg.obs_dim),
+            action: unit(cfg.act_dim),
+            command: unit(cfg.cmd_dim),
+        },
+        step: 0,
+    };
+    let tensors: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+    std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
+    let w = dir.join("model.safetensors");
+    let tmp = drdp_nn::fsio::temp_name(&w);
+    Tensor::write_safetensors(&tensors, &tmp).with_context(|| format!("{}", tmp.display()))?;
+    std::fs::rename(&tmp, &w).with_context(|| format!("{}", w.display()))?;
+    drdp_nn::fsio::write_atomic(
+        &dir.join("config.json"),
+        serde_json::to_string_pretty(&meta)?.as_bytes(),
+    )
+    .map_err(anyhow::Error::msg)?;
+    eprintln!("saved the benchmarked model to {}", dir.display());
+    Ok(())
+}
+
 fn bench(a: BenchArgs) -> Result<()> {
     let cfg = ModelConfig::default();
     tch::manual_seed(0);
@@ -459,6 +505,9 @@ fn bench(a: BenchArgs) -> Result<()> {
     // The policy samples with the frozen copy (`drdp_diffusion::inference`); the training
     // module's own forward is timed beside it.
     let frozen = FrozenDenoiser::of(&model);
+    if let Some(dir) = &a.save {
+        save_bench_model(&vs, &cfg, dir)?;
+    }
     let reps = 30;
     let time_ms = |f: &dyn Fn() -> Tensor| {
         for _ in 0..3 {

@@ -3,6 +3,7 @@
 mod data_cmd;
 mod dp_cmd;
 mod expert_cmd;
+mod export_cmd;
 mod motions_cmd;
 mod plot;
 mod render_cmd;
@@ -41,7 +42,7 @@ enum Command {
         #[command(subcommand)]
         command: data_cmd::DatasetCommand,
     },
-    /// The diffusion policy: schedule, bench.
+    /// The diffusion policy: train (resumable), evaluate, replay, bench.
     Dp {
         #[command(subcommand)]
         command: dp_cmd::DpCommand,
@@ -52,6 +53,11 @@ enum Command {
     Report(study_cmd::ReportArgs),
     /// Headless video of policies on a target (side by side), H.264 via ffmpeg.
     Render(render_cmd::RenderArgs),
+    /// Policies out of drdp: ONNX graphs with a JSON sidecar for robot-side programs.
+    Export {
+        #[command(subcommand)]
+        command: export_cmd::ExportCommand,
+    },
     /// Reference motions: synthesize, retarget BVH mocap, inspect clips.
     Motions {
         #[command(subcommand)]
@@ -80,6 +86,7 @@ fn main() {
         Command::Study(a) => study_cmd::run_study(a),
         Command::Render(a) => render_cmd::run(a),
         Command::Report(a) => study_cmd::run_report(a),
+        Command::Export { command } => export_cmd::run(command),
     };
     if let Err(e) = result {
         // One line: what failed and why, from the outermost context inwards.

@@ -1,0 +1,65 @@
+//! The expert's actor as ONNX: raw 63-value observation → observation normalizer (folded in:
+//! (o − mean) / (std + 0.01), clipped) → ELU MLP → 19 actions, the deterministic mean the
+//! expert acts with (`drdp_rl::policy::ExpertPolicy`).
+use crate::onnx::{Attr, Dim, Elem, Graph};
+use crate::params::Params;
+use crate::ExportError;
+use drdp_rl::policy::PolicyMeta;
+use drdp_sim::{ACTION_DIM, OBS_DIM};
+use tract_onnx::pb::ModelProto;
+
+pub const INPUT: &str = "observation";
+pub const OUTPUT: &str = "action";
+
+/// The normalizer's ε, as in `drdp_rl::normalizer::Normalizer::apply`.
+pub const NORMALIZER_EPS: f64 = 1e-2;
+
+pub fn graph(params: &Params, meta: &PolicyMeta) -> Result<ModelProto, ExportError> {
+    let mut g = Graph::new("drdp_expert_actor");
+    let obs = g.input(
+        INPUT,
+        Elem::F32,
+        &[Dim::Batch, Dim::Fixed(OBS_DIM as i64)],
+        "raw policy observation (layout in the sidecar JSON)",
+    );
+    let n = &meta.obs_normalizer;
+    let mean: Vec<f32> = n.mean.iter().map(|&m| m as f32).collect();
+    let inv: Vec<f32> = n
+        .var
+        .iter()
+        .map(|&v| (1.0 / (v.sqrt() + NORMALIZER_EPS)) as f32)
+        .collect();
+    let d = OBS_DIM as i64;
+    let mean = g.constant_f32("obs_normalizer.mean", &[d], &mean);
+    let inv = g.constant_f32("obs_normalizer.inv_std", &[d], &inv);
+    let lo = g.scalar_f32(-n.clip as f32);
+    let hi = g.scalar_f32(n.clip as f32);
+    let x = g.op("Sub", &[&obs, &mean], vec![]);
+    let x = g.mul(&x, &inv);
+    let mut x = g.op("Clip", &[&x, &lo, &hi], vec![]);
+    // `actor.{0,2,4,…}` are the Linear layers of the PyTorch-numbered Sequential.
+    let mut fan_in = d;
+    let mut widths = meta.hidden.clone();
+    widths.push(ACTION_DIM as i64);
+    for (k, &w) in widths.iter().enumerate() {
+        let prefix = format!("actor.{}", 2 * k);
+        let wt = params.get(&format!("{prefix}.weight"), &[w, fan_in])?;
+        let b = params.get(&format!("{prefix}.bias"), &[w])?;
+        x = g.linear(&x, &prefix, wt, b);
+        if k + 1 < widths.len() {
+            x = g.op("Elu", &[&x], vec![("alpha", Attr::Float(1.0))]);
+        }
+        fan_in = w;
+    }
+    g.output(
+        &x,
+        OUTPUT,
+        Elem::F32,
+        &[Dim::Batch, Dim::Fixed(ACTION_DIM as i64)],
+        "action a (q_des = q_default + action_scale · clip(a, ±action_clip))",
+    );
+    Ok(g.finish(
+        "drdp expert actor (AMP/PPO, Unitree H1): observation → deterministic action; \
+         the observation normalizer is part of the graph",
+    ))
+}
