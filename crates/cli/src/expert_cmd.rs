@@ -18,6 +18,10 @@ pub enum ExpertCommand {
     /// Evaluate every snapshot a run kept (runner.keep_snapshots) and rank them; resumable
     /// (results cached in RUN/snapshots/ranking-TARGET-ENVS-SEED.jsonl).
     Rank(RankArgs),
+    /// Why the AMP discriminator can tell the policy from the reference clips: per feature
+    /// group, the policy's (s, s′) transitions against the clips', in the discriminator's
+    /// normalized space (shift, spread, single-feature separability, Fréchet distance).
+    Features(FeaturesArgs),
     /// Draw the learning curves of a run (DIR/learning_curves.png and .svg).
     Plot {
         /// The run folder (holding metrics.jsonl).
@@ -98,6 +102,22 @@ pub struct EvalArgs {
 }
 
 #[derive(Args)]
+pub struct FeaturesArgs {
+    /// A run folder (policy/ and config.toml: its clip weights and feature clip).
+    #[arg(long)]
+    checkpoint: PathBuf,
+    #[arg(long, default_value = "flat")]
+    target: String,
+    /// Seconds of rollout per env.
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    #[command(flatten)]
+    episodes: Episodes,
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
 pub struct RankArgs {
     /// The run folder (holding snapshots/it-NNNNN/).
     run: PathBuf,
@@ -119,6 +139,7 @@ pub fn run(cmd: ExpertCommand) -> Result<()> {
         ExpertCommand::Train(a) => train(a),
         ExpertCommand::Eval(a) => eval(a),
         ExpertCommand::Rank(a) => rank(a),
+        ExpertCommand::Features(a) => features(a),
         ExpertCommand::Plot { run } => {
             let png = crate::plot::expert_curves(&run)?;
             println!("{}", png.display());
@@ -363,4 +384,88 @@ mod tests {
         assert_eq!(best_snapshot(&refs, 0.995), Some(2));
         assert_eq!(best_snapshot(&[], 0.95), None);
     }
+}
+
+fn features(a: FeaturesArgs) -> Result<()> {
+    use drdp_rl::amp_diagnostics as diag;
+    let target = Target::parse(&a.target)?;
+    let cfg_file = a.checkpoint.join("config.toml");
+    let cfg = ExpertConfig::from_file(&cfg_file)
+        .with_context(|| format!("{} (the run's config)", cfg_file.display()))?;
+    let assets = a.episodes.assets.clone().unwrap_or_else(default_assets_dir);
+    let dir = cfg
+        .amp
+        .motions_dir
+        .clone()
+        .unwrap_or_else(drdp_motion::library::default_clips_dir);
+    let clips = drdp_motion::library::load_clip_dir(&dir)?;
+    let weights = cfg.amp.clip_weights.as_ref().map(|w| {
+        clips
+            .iter()
+            .map(|c| w.get(&c.name).copied().unwrap_or(1.0))
+            .collect()
+    });
+    let lib = drdp_motion::MotionLibrary::new(clips, weights, &assets)?;
+    let mut policy = ExpertPolicy::load(&a.checkpoint)
+        .with_context(|| format!("loading the expert from {}", a.checkpoint.display()))?;
+    let env = target.config()?;
+    let steps = (a.seconds / env.control.policy_dt_s()).round() as usize;
+    let e = &a.episodes;
+    let pol =
+        diag::policy_transitions(&mut policy, env, e.envs, steps, e.seed, e.threads, &assets)?;
+    let n = pol.len() / (2 * drdp_motion::AMP_FEATURE_DIM);
+    let norm = diag::reference_normalizer(&lib, cfg.ppo.obs_clip);
+    let reference = diag::reference_transitions(&lib, n, e.seed);
+    // The floor: a second reference sample against the first (sampling noise only).
+    let reference2 = diag::reference_transitions(&lib, n, e.seed + 1);
+    let stats = diag::compare(&pol, &reference, &norm);
+    let floor = diag::compare(&reference2, &reference, &norm);
+    if a.json {
+        println!(
+            "{}",
+            serde_json::json!({"pairs": n, "target": target.name(), "policy_vs_reference": stats, "reference_vs_reference": floor})
+        );
+        return Ok(());
+    }
+    println!(
+        "{n} policy (s, s') pairs on the {} target vs as many reference pairs (clip weights of {}), normalized as the discriminator sees them",
+        target.name(),
+        cfg_file.display()
+    );
+    println!(
+        "{:<13} {:>10} {:>9} {:>17} {:>12} {:>10} | reference vs reference: {:>8} {:>8}",
+        "group",
+        "mean shift",
+        "std ratio",
+        "best 1-D accuracy",
+        "(feature)",
+        "Fréchet²",
+        "1-D acc",
+        "Fréchet²"
+    );
+    for (s, f) in stats.iter().zip(&floor) {
+        println!(
+            "{:<13} {:>10.3} {:>9.3} {:>17.3} {:>12} {:>10.3} | {:>32.3} {:>8.3}",
+            s.group,
+            s.mean_shift,
+            s.std_ratio,
+            s.best_threshold_accuracy,
+            feature_name(s.best_feature),
+            s.frechet,
+            f.best_threshold_accuracy,
+            f.frechet
+        );
+    }
+    Ok(())
+}
+
+/// `s.joint_pos[3]`-style names for the 2 × 57 pair layout.
+fn feature_name(i: usize) -> String {
+    let d = drdp_motion::AMP_FEATURE_DIM;
+    let (frame, k) = if i >= d { ("s'", i - d) } else { ("s", i) };
+    let (g, r) = drdp_rl::amp_diagnostics::GROUPS
+        .iter()
+        .find(|(_, r)| r.contains(&k))
+        .expect("every feature is in a group");
+    format!("{frame}.{g}[{}]", k - r.start)
 }

@@ -6,6 +6,7 @@
 //! - `config`, `runner`, `checkpoint`, `policy`: the training loop, its files, and the
 //!   trained actor as a `BatchPolicy`.
 pub mod amp;
+pub mod amp_diagnostics;
 pub mod checkpoint;
 pub mod config;
 pub mod gae;

@@ -137,6 +137,7 @@ impl VecEnv {
         self.pool
             .install(|| self.envs.par_iter_mut().for_each(|e| e.reset()));
         self.write_all_observations();
+        self.refresh_features();
     }
 
     fn write_all_observations(&mut self) {
@@ -170,8 +171,14 @@ impl VecEnv {
             privileged,
             terminal_obs,
             terminal_privileged,
+            features,
+            next_features,
+            feature_dim,
+            hook,
             ..
         } = self;
+        let d = *feature_dim;
+        let hook = hook.as_ref();
         let results: Vec<(StepResult, Option<EpisodeParams>)> = pool.install(|| {
             envs.par_iter_mut()
                 .zip(actions.par_chunks(ACTION_DIM))
@@ -179,12 +186,18 @@ impl VecEnv {
                 .zip(privileged.par_chunks_mut(PRIVILEGED_DIM))
                 .zip(terminal_obs.par_chunks_mut(OBS_DIM))
                 .zip(terminal_privileged.par_chunks_mut(PRIVILEGED_DIM))
+                .zip(features.par_chunks_mut(d))
+                .zip(next_features.par_chunks_mut(d))
                 .enumerate()
-                .map(|(i, (((((env, a), o), p), to), tp))| {
+                .map(|(i, (((((((env, a), o), p), to), tp), f), nf))| {
                     if active.is_some_and(|m| !m[i]) {
                         return (StepResult::default(), None);
                     }
                     let r = env.step(a);
+                    // s′ of the transition: the state the step reached, before any reset.
+                    if let Some(h) = hook {
+                        h(env, nf);
+                    }
                     let mut ended = None;
                     if r.done() {
                         env.write_observations(to, tp);
@@ -192,6 +205,14 @@ impl VecEnv {
                         env.reset();
                     }
                     env.write_observations(o, p);
+                    // s of the next transition: the state the env is in now.
+                    if let Some(h) = hook {
+                        if ended.is_some() {
+                            h(env, f);
+                        } else {
+                            f.copy_from_slice(nf);
+                        }
+                    }
                     (r, ended)
                 })
                 .collect()

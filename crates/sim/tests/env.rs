@@ -295,6 +295,58 @@ fn episodes_end_and_auto_reset_with_terminal_observations() {
     assert!(ended, "a wild action should make the robot fall");
 }
 
+/// The feature hook (AMP's (s, s′) pairs) sees the live simulation: after every step
+/// `next_features` are the state the step reached (before an auto-reset) and `features` the
+/// state each env is in now — the reset state when an episode ended. (Until session 8 the
+/// step never called the hook: s stayed at the last restart and s′ at zero.)
+#[test]
+fn feature_hook_features_follow_every_step_and_reset() {
+    let mut cfg = config(&[]);
+    cfg.episode.length_s = 0.2; // 10 steps
+    let mut venv = VecEnv::new(shared(cfg), 2, 0, 1).unwrap();
+    // Features: the base position and the joint angles, as the state holds them.
+    let hook: drdp_sim::vec_env::FeatureHook = Arc::new(|env: &mut H1Env, out: &mut [f32]| {
+        let q = env.data().qpos();
+        for (o, v) in out.iter_mut().zip(q.iter()) {
+            *o = *v as f32;
+        }
+    });
+    venv.set_feature_hook(8, hook);
+    let qpos8 = |venv: &VecEnv, e: usize| -> Vec<f32> {
+        venv.env(e).data().qpos()[..8]
+            .iter()
+            .map(|&v| v as f32)
+            .collect()
+    };
+    assert_eq!(&venv.features[..8], qpos8(&venv, 0).as_slice());
+    let a = vec![0.3f32; 2 * ACTION_DIM];
+    let mut last = venv.features.clone();
+    for step in 0..10 {
+        venv.step(&a).unwrap();
+        for e in 0..2 {
+            let f = e * 8..(e + 1) * 8;
+            assert_eq!(
+                &venv.features[f.clone()],
+                qpos8(&venv, e).as_slice(),
+                "step {step}"
+            );
+            if venv.timed_out[e] == 0 {
+                assert_eq!(venv.next_features[f.clone()], venv.features[f.clone()]);
+            } else {
+                // The step reached a state the reset replaced.
+                assert_ne!(venv.next_features[f.clone()], venv.features[f.clone()]);
+            }
+            assert_ne!(
+                venv.next_features[f.clone()],
+                last[f.clone()],
+                "the state moved"
+            );
+        }
+        last = venv.features.clone();
+    }
+    assert_eq!(venv.timed_out, vec![1, 1]);
+}
+
 #[test]
 fn config_errors_name_the_key() {
     let missing = EnvShared::new(SimConfig::default(), Path::new("/nonexistent/unitree_h1"));

@@ -1,0 +1,256 @@
+//! Why can the AMP discriminator tell the policy from the reference? Per feature group, how far
+//! apart the policy's (s, s′) transitions and the reference clips' are, in the space the
+//! discriminator sees (the AMP normalizer's): the mean standardized shift, the spread ratio, the
+//! best single-feature threshold accuracy (a feature that alone separates the two reaches
+//! 1.0), and the Fréchet distance of the group's Gaussians.
+use crate::normalizer::Normalizer;
+use drdp_motion::{amp_features, MotionLibrary, AMP_FEATURE_DIM};
+use drdp_sim::{BatchPolicy, EnvShared, H1Env, SimConfig, ACTION_DIM};
+use std::ops::Range;
+use std::path::Path;
+use std::sync::Arc;
+use tch::{Kind, Tensor};
+
+/// The AMP feature groups (`drdp_motion::amp` layout), each once for s and once for s′.
+pub const GROUPS: &[(&str, Range<usize>)] = &[
+    ("joint_pos", 0..19),
+    ("joint_vel", 19..38),
+    ("base_lin_vel", 38..41),
+    ("base_ang_vel", 41..44),
+    ("base_height", 44..45),
+    ("feet_pos", 45..51),
+    ("hands_pos", 51..57),
+];
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct GroupStat {
+    pub group: &'static str,
+    /// Mean over the group's features (s and s′) of |mean_policy − mean_reference| in
+    /// normalized units.
+    pub mean_shift: f64,
+    /// Mean over the group's features of std_policy / std_reference.
+    pub std_ratio: f64,
+    /// The best accuracy a single threshold on one feature of the group reaches (0.5: no
+    /// information, 1.0: that feature alone separates policy from reference).
+    pub best_threshold_accuracy: f64,
+    /// Which feature reaches it (index into the 2 × 57 pair layout; ≥ 57: of s′).
+    pub best_feature: usize,
+    /// Fréchet distance² between the group's Gaussians (policy vs reference), normalized
+    /// units.
+    pub frechet: f64,
+}
+
+/// (s, s′) AMP-feature pairs of `policy` acting in `steps` policy steps of `envs` envs on
+/// `cfg`; pairs that straddle a reset are dropped.
+pub fn policy_transitions(
+    policy: &mut dyn BatchPolicy,
+    cfg: SimConfig,
+    envs: usize,
+    steps: usize,
+    seed: u64,
+    threads: usize,
+    assets: &Path,
+) -> Result<Vec<f32>, drdp_sim::SimError> {
+    let shared: Arc<EnvShared> = EnvShared::new(cfg, assets)?;
+    let layout = shared.layout.clone();
+    let mut venv = drdp_sim::VecEnv::new(shared, envs, seed, threads)?;
+    venv.set_feature_hook(
+        AMP_FEATURE_DIM,
+        Arc::new(move |env: &mut H1Env, out: &mut [f32]| {
+            env.data_mut().kinematics();
+            let q = env.data().qpos();
+            let th = env.terrain_height(q[0], q[1]);
+            amp_features(env.data(), &layout, th, out);
+        }),
+    );
+    venv.reset_all();
+    for e in 0..envs {
+        policy.reset_env(e);
+    }
+    let mut actions = vec![0.0f32; envs * ACTION_DIM];
+    let mut pairs = Vec::with_capacity(envs * steps * 2 * AMP_FEATURE_DIM);
+    for _ in 0..steps {
+        let before = venv.features.clone();
+        policy.act(&venv.obs, &venv.privileged, &mut actions);
+        venv.step(&actions)?;
+        for e in 0..envs {
+            let ended = venv.terminated[e] == 1 || venv.timed_out[e] == 1;
+            if ended {
+                policy.reset_env(e);
+                continue;
+            }
+            let f = e * AMP_FEATURE_DIM..(e + 1) * AMP_FEATURE_DIM;
+            pairs.extend_from_slice(&before[f.clone()]);
+            pairs.extend_from_slice(&venv.next_features[f]);
+        }
+    }
+    Ok(pairs)
+}
+
+/// `n` reference pairs sampled as the discriminator's expert batches are.
+pub fn reference_transitions(lib: &MotionLibrary, n: usize, seed: u64) -> Vec<f32> {
+    use rand::SeedableRng;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut out = vec![0.0f32; n * 2 * AMP_FEATURE_DIM];
+    lib.sample_transitions(&mut rng, &mut out);
+    out
+}
+
+/// The AMP normalizer of `amp.normalizer = "expert"`: the reference clips' statistics.
+pub fn reference_normalizer(lib: &MotionLibrary, clip: f64) -> Normalizer {
+    let mut n = Normalizer::new(AMP_FEATURE_DIM, clip);
+    n.update(&lib.all_features());
+    n
+}
+
+fn normalized_pairs(pairs: &[f32], norm: &Normalizer) -> Vec<f32> {
+    // The normalizer is per frame; a pair is two frames.
+    let mut v = pairs.to_vec();
+    norm.apply(&mut v);
+    v
+}
+
+fn column(rows: &[f32], width: usize, c: usize) -> Vec<f64> {
+    rows.chunks(width).map(|r| r[c] as f64).collect()
+}
+
+fn mean_std(x: &[f64]) -> (f64, f64) {
+    let n = x.len().max(1) as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let v = x.iter().map(|a| (a - m).powi(2)).sum::<f64>() / n;
+    (m, v.sqrt())
+}
+
+/// The best accuracy of a threshold rule `x > t` (or `x < t`) telling `a` from `b`, with the
+/// two classes weighted equally.
+pub fn best_threshold_accuracy(a: &[f64], b: &[f64]) -> f64 {
+    let mut all: Vec<(f64, bool)> = a
+        .iter()
+        .map(|&x| (x, true))
+        .chain(b.iter().map(|&x| (x, false)))
+        .collect();
+    all.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let (na, nb) = (a.len() as f64, b.len() as f64);
+    // Sweep: below the threshold count as "b"; accuracy = (b below + a above) / 2.
+    let (mut a_below, mut b_below) = (0.0, 0.0);
+    let mut best: f64 = 0.5;
+    let mut i = 0;
+    while i < all.len() {
+        let x = all[i].0;
+        while i < all.len() && all[i].0 == x {
+            if all[i].1 {
+                a_below += 1.0;
+            } else {
+                b_below += 1.0;
+            }
+            i += 1;
+        }
+        let acc = 0.5 * (b_below / nb + (na - a_below) / na);
+        best = best.max(acc).max(1.0 - acc);
+    }
+    best
+}
+
+/// Fréchet distance² between the Gaussians fitted to the rows of `a` and `b` (`dim` wide):
+/// |μa − μb|² + tr(Σa + Σb − 2 (Σa^½ Σb Σa^½)^½).
+pub fn frechet_distance(a: &[f32], b: &[f32], dim: usize) -> f64 {
+    let fit = |x: &[f32]| {
+        let n = (x.len() / dim) as i64;
+        let t = Tensor::from_slice(x)
+            .view([n, dim as i64])
+            .to_kind(Kind::Double);
+        let mu = t.mean_dim(0, false, Kind::Double);
+        let c = &t - &mu;
+        let cov = c.transpose(0, 1).matmul(&c) / (n as f64);
+        (mu, cov)
+    };
+    let (ma, ca) = fit(a);
+    let (mb, cb) = fit(b);
+    let sqrt_psd = |m: &Tensor| {
+        let (w, v) = m.linalg_eigh("L");
+        let w = w.clamp_min(0.0).sqrt();
+        v.matmul(&w.diag_embed(0, -2, -1))
+            .matmul(&v.transpose(0, 1))
+    };
+    let sa = sqrt_psd(&ca);
+    let inner = sa.matmul(&cb).matmul(&sa);
+    let (w, _) = inner.linalg_eigh("L");
+    let tr_sqrt = w.clamp_min(0.0).sqrt().sum(Kind::Double).double_value(&[]);
+    let d_mu = (ma - mb).square().sum(Kind::Double).double_value(&[]);
+    let tr = ca.trace().double_value(&[]) + cb.trace().double_value(&[]);
+    (d_mu + tr - 2.0 * tr_sqrt).max(0.0)
+}
+
+/// Per-group statistics of `policy` vs `reference` pairs (raw features), both normalized with
+/// `norm` as the discriminator sees them.
+pub fn compare(policy: &[f32], reference: &[f32], norm: &Normalizer) -> Vec<GroupStat> {
+    let w = 2 * AMP_FEATURE_DIM;
+    let p = normalized_pairs(policy, norm);
+    let r = normalized_pairs(reference, norm);
+    GROUPS
+        .iter()
+        .map(|(name, range)| {
+            let cols: Vec<usize> = range
+                .clone()
+                .chain(range.clone().map(|c| c + AMP_FEATURE_DIM))
+                .collect();
+            let (mut shift, mut ratio, mut best, mut best_f) = (0.0, 0.0, 0.5, cols[0]);
+            for &c in &cols {
+                let (pc, rc) = (column(&p, w, c), column(&r, w, c));
+                let ((mp, sp), (mr, sr)) = (mean_std(&pc), mean_std(&rc));
+                shift += (mp - mr).abs();
+                ratio += sp / sr.max(1e-9);
+                let acc = best_threshold_accuracy(&pc, &rc);
+                if acc > best {
+                    best = acc;
+                    best_f = c;
+                }
+            }
+            let k = cols.len() as f64;
+            let sub = |rows: &[f32]| -> Vec<f32> {
+                rows.chunks(w)
+                    .flat_map(|row| cols.iter().map(move |&c| row[c]))
+                    .collect()
+            };
+            GroupStat {
+                group: name,
+                mean_shift: shift / k,
+                std_ratio: ratio / k,
+                best_threshold_accuracy: best,
+                best_feature: best_f,
+                frechet: frechet_distance(&sub(&p), &sub(&r), cols.len()),
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frechet_is_zero_for_one_distribution_and_the_squared_shift_for_a_shifted_one() {
+        let _g = drdp_nn::rng::hold(3);
+        let a = Vec::<f32>::try_from(Tensor::randn([4000 * 3], tch::kind::FLOAT_CPU)).unwrap();
+        assert!(frechet_distance(&a, &a, 3) < 1e-9);
+        let shifted: Vec<f32> = a
+            .chunks(3)
+            .flat_map(|r| [r[0] + 2.0, r[1], r[2] - 1.0])
+            .collect();
+        let d = frechet_distance(&a, &shifted, 3);
+        assert!((d - 5.0).abs() < 1e-6, "{d}");
+    }
+
+    #[test]
+    fn threshold_accuracy_is_one_for_separated_classes_and_a_half_for_equal_ones() {
+        let a: Vec<f64> = (0..100).map(|i| i as f64).collect();
+        let b: Vec<f64> = (0..100).map(|i| 200.0 + i as f64).collect();
+        assert_eq!(best_threshold_accuracy(&a, &b), 1.0);
+        assert_eq!(best_threshold_accuracy(&b, &a), 1.0);
+        let acc = best_threshold_accuracy(&a, &a);
+        assert!(acc <= 0.51, "{acc}");
+        // Half overlapping: 75 %.
+        let c: Vec<f64> = (50..150).map(|i| i as f64).collect();
+        assert!((best_threshold_accuracy(&a, &c) - 0.75).abs() < 0.01);
+    }
+}
