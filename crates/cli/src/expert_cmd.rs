@@ -414,7 +414,7 @@ fn features(a: FeaturesArgs) -> Result<()> {
     let pol =
         diag::policy_transitions(&mut policy, env, e.envs, steps, e.seed, e.threads, &assets)?;
     let n = pol.len() / (2 * drdp_motion::AMP_FEATURE_DIM);
-    let norm = diag::reference_normalizer(&lib, cfg.ppo.obs_clip);
+    let norm = diag::reference_normalizer(&lib, cfg.ppo.obs_clip, cfg.amp.min_feature_std);
     let reference = diag::reference_transitions(&lib, n, e.seed);
     // The floor: a second reference sample against the first (sampling noise only).
     let reference2 = diag::reference_transitions(&lib, n, e.seed + 1);

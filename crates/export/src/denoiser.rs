@@ -36,18 +36,7 @@ pub fn graph(params: &Params, meta: &CheckpointMeta) -> Result<ModelProto, Expor
         &[Dim::Batch],
         "diffusion step t in [0, train_steps)",
     );
-    let obs = g.input(
-        OBS,
-        Elem::F32,
-        &[Dim::Batch, Dim::Fixed(c.n_obs), Dim::Fixed(c.obs_dim)],
-        "normalized observation history, oldest first",
-    );
-    let cmd = g.input(
-        CMD,
-        Elem::F32,
-        &[Dim::Batch, Dim::Fixed(c.cmd_dim)],
-        "normalized velocity command",
-    );
+    let (obs, cmd) = history_and_command(&mut g, c, "normalized");
     let out = body(&mut g, params, c, &noisy, &t, &obs, &cmd)?;
     g.output(
         &out,
@@ -73,18 +62,7 @@ pub fn one_step_graph(
     let c = &meta.train.model;
     let n = &meta.normalizers;
     let mut g = Graph::new("drdp_dp_one_step");
-    let obs = g.input(
-        OBS,
-        Elem::F32,
-        &[Dim::Batch, Dim::Fixed(c.n_obs), Dim::Fixed(c.obs_dim)],
-        "raw observation history, oldest first (pad a new episode with its first observation)",
-    );
-    let cmd = g.input(
-        CMD,
-        Elem::F32,
-        &[Dim::Batch, Dim::Fixed(c.cmd_dim)],
-        "raw velocity command (vx, vy, yaw rate): the latest observation's command slice",
-    );
+    let (obs, cmd) = history_and_command(&mut g, c, "raw");
     let noise = g.input(
         NOISE,
         Elem::F32,
@@ -129,6 +107,25 @@ pub fn one_step_graph(
         "drdp diffusion policy, one trailing DDIM step of an x0-model: raw observation \
          history + command + noise -> action chunk",
     )))
+}
+
+/// The conditioning inputs: the observation history (oldest first; a new episode repeats its
+/// first observation) and the command (vx, vy, yaw rate: the latest observation's command
+/// slice), `kind` "raw" or "normalized".
+fn history_and_command(g: &mut Graph, c: &ModelConfig, kind: &str) -> (String, String) {
+    let obs = g.input(
+        OBS,
+        Elem::F32,
+        &[Dim::Batch, Dim::Fixed(c.n_obs), Dim::Fixed(c.obs_dim)],
+        &format!("{kind} observation history, oldest first"),
+    );
+    let cmd = g.input(
+        CMD,
+        Elem::F32,
+        &[Dim::Batch, Dim::Fixed(c.cmd_dim)],
+        &format!("{kind} velocity command (vx, vy, yaw rate)"),
+    );
+    (obs, cmd)
 }
 
 /// `MinMax::normalize` as x · a + b (constant dimensions: a = b = 0).

@@ -14,6 +14,17 @@ use mujoco_rs::wrappers::mj_model::traits::ModelType;
 
 pub const AMP_FEATURE_DIM: usize = 57;
 
+/// The vector env's feature hook for AMP: refreshes kinematics (xpos lags `mj_step` by one
+/// integration step) and writes `amp_features` above the terrain under the base.
+pub fn feature_hook(layout: H1Layout) -> drdp_sim::vec_env::FeatureHook {
+    std::sync::Arc::new(move |env: &mut drdp_sim::H1Env, out: &mut [f32]| {
+        env.data_mut().kinematics();
+        let q = env.data().qpos();
+        let th = env.terrain_height(q[0], q[1]);
+        amp_features(env.data(), &layout, th, out);
+    })
+}
+
 /// Writes the features of `data`'s state into `out`. Body positions are read from
 /// `data.xpos`, so kinematics must be current for qpos (call `data.kinematics()` after
 /// setting a state or after `mj_step`, whose xpos lag one integration step).

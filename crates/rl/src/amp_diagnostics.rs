@@ -4,8 +4,8 @@
 //! best single-feature threshold accuracy (a feature that alone separates the two reaches
 //! 1.0), and the Fréchet distance of the group's Gaussians.
 use crate::normalizer::Normalizer;
-use drdp_motion::{amp_features, MotionLibrary, AMP_FEATURE_DIM};
-use drdp_sim::{BatchPolicy, EnvShared, H1Env, SimConfig, ACTION_DIM};
+use drdp_motion::{MotionLibrary, AMP_FEATURE_DIM};
+use drdp_sim::{BatchPolicy, EnvShared, SimConfig, ACTION_DIM};
 use std::ops::Range;
 use std::path::Path;
 use std::sync::Arc;
@@ -54,15 +54,7 @@ pub fn policy_transitions(
     let shared: Arc<EnvShared> = EnvShared::new(cfg, assets)?;
     let layout = shared.layout.clone();
     let mut venv = drdp_sim::VecEnv::new(shared, envs, seed, threads)?;
-    venv.set_feature_hook(
-        AMP_FEATURE_DIM,
-        Arc::new(move |env: &mut H1Env, out: &mut [f32]| {
-            env.data_mut().kinematics();
-            let q = env.data().qpos();
-            let th = env.terrain_height(q[0], q[1]);
-            amp_features(env.data(), &layout, th, out);
-        }),
-    );
+    venv.set_feature_hook(AMP_FEATURE_DIM, drdp_motion::amp::feature_hook(layout));
     venv.reset_all();
     for e in 0..envs {
         policy.reset_env(e);
@@ -96,10 +88,12 @@ pub fn reference_transitions(lib: &MotionLibrary, n: usize, seed: u64) -> Vec<f3
     out
 }
 
-/// The AMP normalizer of `amp.normalizer = "expert"`: the reference clips' statistics.
-pub fn reference_normalizer(lib: &MotionLibrary, clip: f64) -> Normalizer {
+/// The AMP normalizer of `amp.normalizer = "expert"`: the reference clips' statistics, each
+/// std floored at `min_std` (`amp.min_feature_std`).
+pub fn reference_normalizer(lib: &MotionLibrary, clip: f64, min_std: f64) -> Normalizer {
     let mut n = Normalizer::new(AMP_FEATURE_DIM, clip);
     n.update(&lib.all_features());
+    n.floor_std(min_std);
     n
 }
 

@@ -121,6 +121,11 @@ pub struct AmpConfig {
     /// With "policy", a policy that stands still has near-zero feature variance, every
     /// walking clip frame lands far outside ±clip and the discriminator wins at once.
     pub normalizer: String,
+    /// A floor on each AMP feature's standard deviation in the normalizer (feature units; 0:
+    /// none; with `normalizer = "policy"` it holds until the running statistics replace it). The clips hold some features nearly constant (the shoulder yaws within ±0.008
+    /// rad), and (x − mean) / (std + 0.01) turns any departure there into a saturated input
+    /// the discriminator separates at once (`drdp expert features`).
+    pub min_feature_std: f64,
 }
 
 impl Default for AmpConfig {
@@ -137,6 +142,7 @@ impl Default for AmpConfig {
             clip_weights: None,
             disc_batch: 0,
             normalizer: "expert".into(),
+            min_feature_std: 0.0,
         }
     }
 }
@@ -252,6 +258,9 @@ impl ExpertConfig {
         }
         if a.normalizer != "expert" && a.normalizer != "policy" {
             return bad("amp.normalizer", "must be \"expert\" or \"policy\"");
+        }
+        if !(a.min_feature_std >= 0.0 && a.min_feature_std.is_finite()) {
+            return bad("amp.min_feature_std", "must be ≥ 0 (0: no floor)");
         }
         if a.disc_hidden.is_empty() || a.disc_hidden.iter().any(|&h| h <= 0) {
             return bad("amp.disc_hidden", "needs positive layer sizes");

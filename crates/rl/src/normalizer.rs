@@ -55,6 +55,12 @@ impl Normalizer {
         self.count = total;
     }
 
+    /// Raises every feature's variance to at least `min_std²` (0 leaves them as they are).
+    pub fn floor_std(&mut self, min_std: f64) {
+        let floor = min_std * min_std;
+        self.var.iter_mut().for_each(|v| *v = v.max(floor));
+    }
+
     /// Normalizes `rows` in place.
     pub fn apply(&self, rows: &mut [f32]) {
         let d = self.dim();
@@ -90,5 +96,15 @@ mod tests {
         let mut x = vec![n.mean[0] as f32, 1e6];
         n.apply(&mut x);
         assert!(x[0].abs() < 1e-6 && x[1] == 5.0);
+    }
+
+    #[test]
+    fn a_std_floor_raises_only_the_narrow_features() {
+        let mut n = Normalizer::new(2, 5.0);
+        n.var = vec![1e-6, 4.0];
+        n.floor_std(0.1);
+        assert!((n.var[0] - 0.01).abs() < 1e-12 && n.var[1] == 4.0);
+        n.floor_std(0.0);
+        assert!((n.var[0] - 0.01).abs() < 1e-12);
     }
 }

@@ -15,9 +15,9 @@ use crate::learner::{Learner, UpdateStats};
 use crate::normalizer::Normalizer;
 use crate::policy::{ExpertPolicy, PolicyMeta};
 use crate::storage::RolloutStorage;
-use drdp_motion::{amp_features, MotionLibrary, AMP_FEATURE_DIM};
+use drdp_motion::{MotionLibrary, AMP_FEATURE_DIM};
 use drdp_sim::env::episode_seed;
-use drdp_sim::{EnvShared, H1Env, VecEnv, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
+use drdp_sim::{EnvShared, VecEnv, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -136,15 +136,7 @@ impl Runner {
             cfg.runner.env_threads,
         )?;
         if cfg.amp.enabled {
-            venv.set_feature_hook(
-                AMP_FEATURE_DIM,
-                Arc::new(move |env: &mut H1Env, out: &mut [f32]| {
-                    env.data_mut().kinematics();
-                    let q = env.data().qpos();
-                    let th = env.terrain_height(q[0], q[1]);
-                    amp_features(env.data(), &layout, th, out);
-                }),
-            );
+            venv.set_feature_hook(AMP_FEATURE_DIM, drdp_motion::amp::feature_hook(layout));
         }
         let amp = cfg.amp.enabled.then_some((&cfg.amp, 2 * AMP_FEATURE_DIM));
         let mut learner =
@@ -174,6 +166,7 @@ impl Runner {
                 if let (Some(lib), "expert") = (library.as_ref(), cfg.amp.normalizer.as_str()) {
                     norm.update(&lib.all_features());
                 }
+                norm.floor_std(cfg.amp.min_feature_std);
                 norm
             }),
             obs_norm: Normalizer::new(OBS_DIM, clip),
