@@ -170,6 +170,30 @@ fn amp_features_of_simulator_and_clip_frames_agree() {
             "clip {c} frame {frame}"
         );
     }
+    // Every frame of every clip played kinematically through the hook the training's vector
+    // env calls (terrain height from the env, kinematics refreshed by the hook): the features
+    // the discriminator sees for a policy in that state equal the library's for the frame.
+    let hook = drdp_motion::amp::feature_hook(layout.clone());
+    for (c, clip) in lib.clips().iter().enumerate() {
+        for frame in 0..clip.frames() {
+            let (qpos, qvel) = clip.qpos_qvel(frame);
+            let data = env.data_mut();
+            data.qpos_mut().copy_from_slice(&qpos);
+            data.qvel_mut().copy_from_slice(&qvel);
+            hook(&mut env, &mut out);
+            let want = lib.frame_features(c, frame);
+            let err = out
+                .iter()
+                .zip(want)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f32::max);
+            assert!(
+                err < 1e-5,
+                "clip {} frame {frame}: max |Δ| {err}",
+                clip.name
+            );
+        }
+    }
     // Transitions are consecutive frames.
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut pairs = vec![0.0f32; 8 * 2 * AMP_FEATURE_DIM];
