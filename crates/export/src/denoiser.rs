@@ -187,20 +187,9 @@ fn mlp2(
     input: i64,
     d: i64,
 ) -> Result<String, ExportError> {
-    let (l0, l2) = (format!("{prefix}.0"), format!("{prefix}.2"));
-    let h = g.linear(
-        x,
-        &l0,
-        p.get(&format!("{l0}.weight"), &[d, input])?,
-        p.get(&format!("{l0}.bias"), &[d])?,
-    );
+    let h = linear(g, p, &format!("{prefix}.0"), x, input, d)?;
     let h = g.gelu(&h);
-    Ok(g.linear(
-        &h,
-        &l2,
-        p.get(&format!("{l2}.weight"), &[d, d])?,
-        p.get(&format!("{l2}.bias"), &[d])?,
-    ))
+    linear(g, p, &format!("{prefix}.2"), &h, d, d)
 }
 
 fn linear(
