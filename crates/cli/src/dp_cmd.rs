@@ -1,5 +1,5 @@
 //! `drdp dp …`: diffusion-policy tools. So far: the noise schedule and the speed benchmark.
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, Subcommand};
 use drdp_diffusion::inference::FrozenDenoiser;
 use drdp_diffusion::model::{Denoiser, ModelConfig};
@@ -471,11 +471,10 @@ fn save_bench_model(vs: &nn::VarStore, cfg: &ModelConfig, dir: &std::path::Path)
         step: 0,
     };
     let tensors: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
-    std::fs::create_dir_all(dir).with_context(|| format!("{}", dir.display()))?;
-    let w = dir.join("model.safetensors");
-    let tmp = drdp_nn::fsio::temp_name(&w);
-    Tensor::write_safetensors(&tensors, &tmp).with_context(|| format!("{}", tmp.display()))?;
-    std::fs::rename(&tmp, &w).with_context(|| format!("{}", w.display()))?;
+    drdp_nn::fsio::write_atomic_with(&dir.join("model.safetensors"), |tmp| {
+        Tensor::write_safetensors(&tensors, tmp).map_err(|e| e.to_string())
+    })
+    .map_err(anyhow::Error::msg)?;
     drdp_nn::fsio::write_atomic(
         &dir.join("config.json"),
         serde_json::to_string_pretty(&meta)?.as_bytes(),

@@ -393,19 +393,7 @@ fn features(a: FeaturesArgs) -> Result<()> {
     let cfg = ExpertConfig::from_file(&cfg_file)
         .with_context(|| format!("{} (the run's config)", cfg_file.display()))?;
     let assets = a.episodes.assets.clone().unwrap_or_else(default_assets_dir);
-    let dir = cfg
-        .amp
-        .motions_dir
-        .clone()
-        .unwrap_or_else(drdp_motion::library::default_clips_dir);
-    let clips = drdp_motion::library::load_clip_dir(&dir)?;
-    let weights = cfg.amp.clip_weights.as_ref().map(|w| {
-        clips
-            .iter()
-            .map(|c| w.get(&c.name).copied().unwrap_or(1.0))
-            .collect()
-    });
-    let lib = drdp_motion::MotionLibrary::new(clips, weights, &assets)?;
+    let lib = drdp_rl::runner::motion_library(&cfg.amp, &assets)?;
     let mut policy = ExpertPolicy::load(&a.checkpoint)
         .with_context(|| format!("loading the expert from {}", a.checkpoint.display()))?;
     let env = target.config()?;
@@ -414,7 +402,7 @@ fn features(a: FeaturesArgs) -> Result<()> {
     let pol =
         diag::policy_transitions(&mut policy, env, e.envs, steps, e.seed, e.threads, &assets)?;
     let n = pol.len() / (2 * drdp_motion::AMP_FEATURE_DIM);
-    let norm = diag::reference_normalizer(&lib, cfg.ppo.obs_clip, cfg.amp.min_feature_std);
+    let norm = drdp_rl::runner::amp_feature_normalizer(Some(&lib), &cfg.amp, cfg.ppo.obs_clip);
     let reference = diag::reference_transitions(&lib, n, e.seed);
     // The floor: a second reference sample against the first (sampling noise only).
     let reference2 = diag::reference_transitions(&lib, n, e.seed + 1);

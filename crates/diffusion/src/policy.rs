@@ -60,6 +60,26 @@ pub fn save_checkpoint(trainer: &Trainer, dir: &Path) -> Result<(), CheckpointEr
     std::fs::rename(&j, dir.join("config.json")).map_err(|e| cerr(dir, e))
 }
 
+/// A checkpoint's `config.json`, checked to fit the H1 task (63 observations → 19 actions).
+pub fn read_checkpoint_meta(dir: &Path) -> Result<CheckpointMeta, CheckpointError> {
+    let cj = dir.join("config.json");
+    let meta: CheckpointMeta = serde_json::from_str(
+        &std::fs::read_to_string(&cj).map_err(|e| cerr(&cj, format!("cannot read: {e}")))?,
+    )
+    .map_err(|e| cerr(&cj, format!("malformed: {e}")))?;
+    let m = &meta.train.model;
+    if m.obs_dim as usize != OBS_DIM || m.act_dim as usize != ACTION_DIM {
+        return Err(cerr(
+            &cj,
+            format!(
+                "the model is {}→{}, the H1 task needs {OBS_DIM}→{ACTION_DIM}",
+                m.obs_dim, m.act_dim
+            ),
+        ));
+    }
+    Ok(meta)
+}
+
 pub struct DpPolicy {
     _vs: nn::VarStore,
     /// The trained module, kept to re-lay its weights (`use_bf16_weights`).
@@ -82,27 +102,13 @@ impl DpPolicy {
         n_action: usize,
         seed: u64,
     ) -> Result<DpPolicy, CheckpointError> {
-        let cj = dir.join("config.json");
-        let meta: CheckpointMeta = serde_json::from_str(
-            &std::fs::read_to_string(&cj).map_err(|e| cerr(&cj, format!("cannot read: {e}")))?,
-        )
-        .map_err(|e| cerr(&cj, format!("malformed: {e}")))?;
+        let meta = read_checkpoint_meta(dir)?;
         let mut vs = nn::VarStore::new(Device::Cpu);
         let model = Denoiser::new(&vs.root(), &meta.train.model);
         let wf = dir.join("model.safetensors");
         drdp_nn::weights::load_into(&vs, &wf).map_err(|m| cerr(&wf, m))?;
         vs.freeze();
-        let m = &meta.train.model;
-        if m.obs_dim as usize != OBS_DIM || m.act_dim as usize != ACTION_DIM {
-            return Err(cerr(
-                &cj,
-                format!(
-                    "the model is {}→{}, the H1 task needs {OBS_DIM}→{ACTION_DIM}",
-                    m.obs_dim, m.act_dim
-                ),
-            ));
-        }
-        let n_action = n_action.clamp(1, m.horizon as usize);
+        let n_action = n_action.clamp(1, meta.train.model.horizon as usize);
         Ok(DpPolicy {
             sched: Schedule::new(meta.train.beta_schedule, meta.train.diffusion_steps),
             model: FrozenDenoiser::of(&model),
@@ -115,6 +121,11 @@ impl DpPolicy {
             plans: vec![],
             rng: ChaCha8Rng::seed_from_u64(seed),
         })
+    }
+
+    /// The trained denoiser (EMA weights) as loaded, for code that runs it directly.
+    pub fn module(&self) -> &Denoiser {
+        &self.module
     }
 
     /// Samples with the linear layers' weights in bf16 (`FrozenDenoiser::of_bf16`: ~1.2–1.3×

@@ -9,6 +9,7 @@ use crate::ExportError;
 use drdp_diffusion::model::ModelConfig;
 use drdp_diffusion::normalize::MinMax;
 use drdp_diffusion::policy::CheckpointMeta;
+use drdp_diffusion::schedule::{Prediction, Schedule, Spacing};
 use tch::{Kind, Tensor};
 use tract_onnx::pb::ModelProto;
 
@@ -53,12 +54,11 @@ pub fn graph(params: &Params, meta: &CheckpointMeta) -> Result<ModelProto, Expor
 pub fn one_step_graph(
     params: &Params,
     meta: &CheckpointMeta,
-    t_start: usize,
 ) -> Result<Option<ModelProto>, ExportError> {
-    use drdp_diffusion::schedule::Prediction;
     if meta.train.prediction != Prediction::Sample {
         return Ok(None);
     }
+    let t_start = one_step_timestep(meta);
     let c = &meta.train.model;
     let n = &meta.normalizers;
     let mut g = Graph::new("drdp_dp_one_step");
@@ -126,6 +126,12 @@ fn history_and_command(g: &mut Graph, c: &ModelConfig, kind: &str) -> (String, S
         &format!("{kind} velocity command (vx, vy, yaw rate)"),
     );
     (obs, cmd)
+}
+
+/// The step one trailing DDIM step starts from: the noisiest, N − 1.
+pub fn one_step_timestep(meta: &CheckpointMeta) -> usize {
+    Schedule::new(meta.train.beta_schedule, meta.train.diffusion_steps)
+        .ddim_timesteps_spaced(1, Spacing::Trailing)[0]
 }
 
 /// `MinMax::normalize` as x · a + b (constant dimensions: a = b = 0).

@@ -14,8 +14,6 @@ pub mod params;
 pub mod reference;
 pub mod sidecar;
 
-use drdp_diffusion::policy::CheckpointMeta;
-use drdp_rl::policy::PolicyMeta;
 use drdp_sim::SimConfig;
 use std::path::{Path, PathBuf};
 
@@ -63,39 +61,10 @@ fn write(
     })
 }
 
-pub(crate) fn read_json<T: for<'de> serde::Deserialize<'de>>(
-    path: &Path,
-) -> Result<T, ExportError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| ExportError::at(path, format!("cannot read: {e}")))?;
-    serde_json::from_str(&text).map_err(|e| ExportError::at(path, format!("malformed: {e}")))
-}
-
-/// The expert's policy folder (`DIR` or `DIR/policy`, as `ExpertPolicy::load` takes it).
-fn expert_policy_dir(dir: &Path) -> PathBuf {
-    if dir.join("policy").join("policy.json").exists() {
-        dir.join("policy")
-    } else {
-        dir.to_path_buf()
-    }
-}
-
 /// Exports the expert at `dir` to `out` (+ sidecar).
 pub fn export_expert(dir: &Path, out: &Path) -> Result<Written, ExportError> {
-    let pdir = expert_policy_dir(dir);
-    let meta: PolicyMeta = read_json(&pdir.join("policy.json"))?;
-    if meta.obs_dim != drdp_sim::OBS_DIM || meta.act_dim != drdp_sim::ACTION_DIM {
-        return Err(ExportError::at(
-            &pdir.join("policy.json"),
-            format!(
-                "policy is {}→{}, the H1 task needs {}→{}",
-                meta.obs_dim,
-                meta.act_dim,
-                drdp_sim::OBS_DIM,
-                drdp_sim::ACTION_DIM
-            ),
-        ));
-    }
+    let (pdir, meta) =
+        drdp_rl::policy::read_policy_meta(dir).map_err(|e| ExportError::msg(e.to_string()))?;
     let params = params::Params::read(&pdir.join("policy.safetensors"))?;
     let model = expert::graph(&params, &meta)?;
     let env_file = pdir.join("env.toml");
@@ -133,20 +102,9 @@ pub fn export_dp(
     n_action: usize,
     env: Option<&SimConfig>,
 ) -> Result<WrittenDp, ExportError> {
-    let meta: CheckpointMeta = read_json(&dir.join("config.json"))?;
+    let meta = drdp_diffusion::policy::read_checkpoint_meta(dir)
+        .map_err(|e| ExportError::msg(e.to_string()))?;
     let m = &meta.train.model;
-    if m.obs_dim as usize != drdp_sim::OBS_DIM || m.act_dim as usize != drdp_sim::ACTION_DIM {
-        return Err(ExportError::at(
-            &dir.join("config.json"),
-            format!(
-                "the model is {}→{}, the H1 task needs {}→{}",
-                m.obs_dim,
-                m.act_dim,
-                drdp_sim::OBS_DIM,
-                drdp_sim::ACTION_DIM
-            ),
-        ));
-    }
     let params = params::Params::read(&dir.join("model.safetensors"))?;
     let default_env = SimConfig::default();
     let env = env.unwrap_or(&default_env);
@@ -161,9 +119,7 @@ pub fn export_dp(
         sidecar::DpGraph::Denoiser,
     );
     let written = write(out, &model, &side)?;
-    let sched = sidecar::schedule_of(&meta);
-    let t_start = sched.ddim_timesteps_spaced(1, drdp_diffusion::schedule::Spacing::Trailing)[0];
-    let one_step = match denoiser::one_step_graph(&params, &meta, t_start)? {
+    let one_step = match denoiser::one_step_graph(&params, &meta)? {
         Some(g) => {
             let p = one_step_path(out);
             let side = sidecar::dp(&meta, env, 1, n_action, &p, sidecar::DpGraph::OneStep);

@@ -2,13 +2,12 @@
 //! computes for them (the expert's `BatchPolicy::act`, `Denoiser::forward`, one DDIM step).
 //! The parity tests and `bench/onnx_parity.py` run the graph on the same inputs and compare.
 use crate::ExportError;
-use drdp_diffusion::model::Denoiser;
-use drdp_diffusion::policy::{ddim_sample, CheckpointMeta, Sampler};
+use drdp_diffusion::policy::{ddim_sample, Sampler};
 use drdp_diffusion::schedule::{Prediction, Schedule, Spacing};
 use drdp_sim::{BatchPolicy, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
-use tch::{nn, Device, Kind, Tensor};
+use tch::{Device, Kind, Tensor};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
@@ -75,14 +74,10 @@ pub fn expert(dir: &Path, batch: usize, seed: i64) -> Result<Sample, ExportError
 /// prediction) and, for an x₀-model, the one-step policy's (raw history, command, noise →
 /// one trailing DDIM step, de-normalized).
 pub fn dp(dir: &Path, batch: usize, seed: i64) -> Result<(Sample, Option<Sample>), ExportError> {
-    let cj = dir.join("config.json");
-    let meta: CheckpointMeta = crate::read_json(&cj)?;
+    let policy = drdp_diffusion::policy::DpPolicy::load(dir, 1, 1, 0)
+        .map_err(|e| ExportError::msg(e.to_string()))?;
+    let (meta, model) = (&policy.meta, policy.module());
     let c = &meta.train.model;
-    let mut vs = nn::VarStore::new(Device::Cpu);
-    let model = Denoiser::new(&vs.root(), c);
-    let wf = dir.join("model.safetensors");
-    drdp_nn::weights::load_into(&vs, &wf).map_err(|m| ExportError::at(&wf, m))?;
-    vs.freeze();
     let (h, a, n_obs, cd) = (
         c.horizon as usize,
         c.act_dim as usize,
@@ -143,7 +138,7 @@ pub fn dp(dir: &Path, batch: usize, seed: i64) -> Result<(Sample, Option<Sample>
         spacing: Spacing::Trailing,
     };
     let x = ddim_sample(
-        &model,
+        model,
         &sched,
         tensor(&noisy, &[b, h, a]),
         &tensor(&on, &[b, n_obs, OBS_DIM]),

@@ -211,10 +211,6 @@ pub enum DpGraph {
     OneStep,
 }
 
-pub fn schedule_of(meta: &CheckpointMeta) -> Schedule {
-    Schedule::new(meta.train.beta_schedule, meta.train.diffusion_steps)
-}
-
 fn spelled<T: Serialize>(v: &T) -> String {
     serde_json::to_value(v)
         .ok()
@@ -232,7 +228,7 @@ pub fn dp(
 ) -> Sidecar {
     let m = &meta.train.model;
     let t = &meta.train;
-    let sched = schedule_of(meta);
+    let sched = Schedule::new(t.beta_schedule, t.diffusion_steps);
     let spacing = match which {
         DpGraph::Denoiser => t.ddim_spacing,
         DpGraph::OneStep => drdp_diffusion::schedule::Spacing::Trailing,

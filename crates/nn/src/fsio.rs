@@ -14,21 +14,34 @@ pub fn temp_name(path: &Path) -> PathBuf {
 
 /// Writes `bytes` to `path` atomically (creating its folder); the error names the file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), String> {
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+    write_atomic_with(path, |tmp| {
+        let mut f = std::fs::File::create(tmp).map_err(|e| e.to_string())?;
+        f.write_all(bytes).map_err(|e| e.to_string())
+    })
+}
+
+/// As `write_atomic`, for writers that take a path (e.g. safetensors): `write` fills the temp
+/// file, which is then fsynced and renamed onto `path`.
+pub fn write_atomic_with(
+    path: &Path,
+    write: impl FnOnce(&Path) -> Result<(), String>,
+) -> Result<(), String> {
+    let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+    if let Some(parent) = parent {
         std::fs::create_dir_all(parent)
             .map_err(|e| format!("{}: cannot create: {e}", parent.display()))?;
     }
     let tmp = temp_name(path);
-    let mut f = std::fs::File::create(&tmp).map_err(|e| format!("{}: {e}", tmp.display()))?;
-    f.write_all(bytes)
-        .and_then(|_| f.sync_all())
+    write(&tmp)
+        .and_then(|_| {
+            std::fs::File::open(&tmp)
+                .and_then(|f| f.sync_all())
+                .map_err(|e| e.to_string())
+        })
         .map_err(|e| format!("{}: write failed (disk full?): {e}", tmp.display()))?;
-    drop(f);
     std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))?;
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        if let Ok(d) = std::fs::File::open(parent) {
-            let _ = d.sync_all();
-        }
+    if let Some(d) = parent.and_then(|p| std::fs::File::open(p).ok()) {
+        let _ = d.sync_all();
     }
     Ok(())
 }

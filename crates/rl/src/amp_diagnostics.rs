@@ -61,8 +61,9 @@ pub fn policy_transitions(
     }
     let mut actions = vec![0.0f32; envs * ACTION_DIM];
     let mut pairs = Vec::with_capacity(envs * steps * 2 * AMP_FEATURE_DIM);
+    let mut before = vec![0.0f32; envs * AMP_FEATURE_DIM];
     for _ in 0..steps {
-        let before = venv.features.clone();
+        before.copy_from_slice(&venv.features);
         policy.act(&venv.obs, &venv.privileged, &mut actions);
         venv.step(&actions)?;
         for e in 0..envs {
@@ -86,15 +87,6 @@ pub fn reference_transitions(lib: &MotionLibrary, n: usize, seed: u64) -> Vec<f3
     let mut out = vec![0.0f32; n * 2 * AMP_FEATURE_DIM];
     lib.sample_transitions(&mut rng, &mut out);
     out
-}
-
-/// The AMP normalizer of `amp.normalizer = "expert"`: the reference clips' statistics, each
-/// std floored at `min_std` (`amp.min_feature_std`).
-pub fn reference_normalizer(lib: &MotionLibrary, clip: f64, min_std: f64) -> Normalizer {
-    let mut n = Normalizer::new(AMP_FEATURE_DIM, clip);
-    n.update(&lib.all_features());
-    n.floor_std(min_std);
-    n
 }
 
 fn normalized_pairs(pairs: &[f32], norm: &Normalizer) -> Vec<f32> {

@@ -122,9 +122,9 @@ pub struct AmpConfig {
     /// walking clip frame lands far outside ±clip and the discriminator wins at once.
     pub normalizer: String,
     /// A floor on each AMP feature's standard deviation in the normalizer (feature units; 0:
-    /// none; with `normalizer = "policy"` it holds until the running statistics replace it). The clips hold some features nearly constant (the shoulder yaws within ±0.008
-    /// rad), and (x − mean) / (std + 0.01) turns any departure there into a saturated input
-    /// the discriminator separates at once (`drdp expert features`).
+    /// none; with `normalizer = "policy"` it holds until the running statistics replace it).
+    /// The clips hold some features nearly constant (the shoulder yaws within ±0.008 rad), and
+    /// (x − mean) / (std + 0.01) turns any departure there into a saturated input.
     pub min_feature_std: f64,
 }
 

@@ -7,7 +7,7 @@ use crate::networks::{mlp, Activation};
 use crate::normalizer::Normalizer;
 use drdp_sim::{BatchPolicy, SimConfig, ACTION_DIM, OBS_DIM};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
 
@@ -19,6 +19,27 @@ pub struct PolicyMeta {
     pub obs_normalizer: NormalizerState,
     pub iteration: usize,
     pub env_steps: u64,
+}
+
+/// The policy folder of `dir` (a run folder holding `policy/`, or the policy folder itself)
+/// and its `policy.json`, checked to fit the H1 task (63 observations → 19 actions).
+pub fn read_policy_meta(dir: &Path) -> Result<(PathBuf, PolicyMeta), CheckpointError> {
+    let dir = if dir.join("policy").join("policy.json").exists() {
+        dir.join("policy")
+    } else {
+        dir.to_path_buf()
+    };
+    let meta: PolicyMeta = read_json(&dir.join("policy.json"))?;
+    if meta.obs_dim != OBS_DIM || meta.act_dim != ACTION_DIM {
+        return Err(err(
+            &dir.join("policy.json"),
+            format!(
+                "policy is {}→{}, the H1 task needs {OBS_DIM}→{ACTION_DIM}",
+                meta.obs_dim, meta.act_dim
+            ),
+        ));
+    }
+    Ok((dir, meta))
 }
 
 pub struct ExpertPolicy {
@@ -47,21 +68,7 @@ impl ExpertPolicy {
     }
 
     pub fn load(dir: &Path) -> Result<ExpertPolicy, CheckpointError> {
-        let dir = if dir.join("policy").join("policy.json").exists() {
-            dir.join("policy")
-        } else {
-            dir.to_path_buf()
-        };
-        let meta: PolicyMeta = read_json(&dir.join("policy.json"))?;
-        if meta.obs_dim != OBS_DIM || meta.act_dim != ACTION_DIM {
-            return Err(err(
-                &dir.join("policy.json"),
-                format!(
-                    "policy is {}→{}, the H1 task needs {OBS_DIM}→{ACTION_DIM}",
-                    meta.obs_dim, meta.act_dim
-                ),
-            ));
-        }
+        let (dir, meta) = read_policy_meta(dir)?;
         let mut vs = nn::VarStore::new(Device::Cpu);
         let actor = mlp(
             vs.root() / "actor",

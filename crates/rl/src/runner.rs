@@ -10,7 +10,7 @@ use crate::checkpoint::{
     err, read_json, read_tensors, write_dir_atomically, write_json, write_tensors, CheckpointError,
     NormalizerState,
 };
-use crate::config::ExpertConfig;
+use crate::config::{AmpConfig, ExpertConfig};
 use crate::learner::{Learner, UpdateStats};
 use crate::normalizer::Normalizer;
 use crate::policy::{ExpertPolicy, PolicyMeta};
@@ -101,6 +101,42 @@ pub struct Runner {
     obs_mirror: Option<drdp_sim::mirror::SignedPermutation>,
 }
 
+/// The reference clips of `amp` (`motions_dir`, else the shipped set) with its clip weights
+/// (clips it does not name get 1).
+pub fn motion_library(
+    amp: &AmpConfig,
+    assets: &Path,
+) -> Result<MotionLibrary, drdp_motion::MotionError> {
+    let dir = amp
+        .motions_dir
+        .clone()
+        .unwrap_or_else(drdp_motion::default_clips_dir);
+    let clips = drdp_motion::load_clip_dir(&dir)?;
+    let weights = amp.clip_weights.as_ref().map(|w| {
+        clips
+            .iter()
+            .map(|c| w.get(&c.name).copied().unwrap_or(1.0))
+            .collect()
+    });
+    MotionLibrary::new(clips, weights, assets)
+}
+
+/// The AMP-feature normalizer the discriminator's inputs go through: fitted on `library`'s
+/// clip frames when given (`amp.normalizer = "expert"`), each std floored at
+/// `amp.min_feature_std`, clipped to ±`clip`.
+pub fn amp_feature_normalizer(
+    library: Option<&MotionLibrary>,
+    amp: &AmpConfig,
+    clip: f64,
+) -> Normalizer {
+    let mut norm = Normalizer::new(AMP_FEATURE_DIM, clip);
+    if let Some(lib) = library {
+        norm.update(&lib.all_features());
+    }
+    norm.floor_std(amp.min_feature_std);
+    norm
+}
+
 impl Runner {
     /// A fresh run writing into `out`.
     pub fn new(cfg: ExpertConfig, out: &Path, assets: &Path) -> Result<Runner, TrainError> {
@@ -108,19 +144,7 @@ impl Runner {
         crate::flush_denormals();
         tch::set_num_threads(cfg.runner.torch_threads as i32);
         let library = if cfg.amp.enabled || cfg.env.randomization.init_state.enabled {
-            let dir = cfg
-                .amp
-                .motions_dir
-                .clone()
-                .unwrap_or_else(drdp_motion::default_clips_dir);
-            let clips = drdp_motion::load_clip_dir(&dir)?;
-            let weights = cfg.amp.clip_weights.as_ref().map(|w| {
-                clips
-                    .iter()
-                    .map(|c| w.get(&c.name).copied().unwrap_or(1.0))
-                    .collect()
-            });
-            Some(Arc::new(MotionLibrary::new(clips, weights, assets)?))
+            Some(Arc::new(motion_library(&cfg.amp, assets)?))
         } else {
             None
         };
@@ -162,12 +186,10 @@ impl Runner {
                 .enabled
                 .then(|| ReplayBuffer::new(2 * AMP_FEATURE_DIM, cfg.amp.replay_size)),
             amp_norm: cfg.amp.enabled.then(|| {
-                let mut norm = Normalizer::new(AMP_FEATURE_DIM, clip);
-                if let (Some(lib), "expert") = (library.as_ref(), cfg.amp.normalizer.as_str()) {
-                    norm.update(&lib.all_features());
-                }
-                norm.floor_std(cfg.amp.min_feature_std);
-                norm
+                let fit_on = library
+                    .as_deref()
+                    .filter(|_| cfg.amp.normalizer == "expert");
+                amp_feature_normalizer(fit_on, &cfg.amp, clip)
             }),
             obs_norm: Normalizer::new(OBS_DIM, clip),
             critic_norm: Normalizer::new(PRIVILEGED_DIM, clip),
