@@ -109,30 +109,35 @@ impl Graph {
 
     /// An f32 initializer (row-major `data` of shape `dims`).
     pub fn constant_f32(&mut self, name: &str, dims: &[i64], data: &[f32]) -> String {
-        assert_eq!(
-            dims.iter().product::<i64>() as usize,
-            data.len(),
-            "initializer `{name}`: {dims:?} does not hold {} values",
-            data.len()
-        );
-        self.initializers.push(pb::TensorProto {
-            dims: dims.to_vec(),
-            data_type: DataType::Float as i32,
-            name: name.to_string(),
-            raw_data: data.iter().flat_map(|v| v.to_le_bytes()).collect(),
-            ..Default::default()
-        });
-        name.to_string()
+        let raw = data.iter().flat_map(|v| v.to_le_bytes()).collect();
+        self.initializer(name, dims, data.len(), DataType::Float, raw)
     }
 
     /// An i64 initializer.
     pub fn constant_i64(&mut self, name: &str, dims: &[i64], data: &[i64]) -> String {
-        assert_eq!(dims.iter().product::<i64>() as usize, data.len());
+        let raw = data.iter().flat_map(|v| v.to_le_bytes()).collect();
+        self.initializer(name, dims, data.len(), DataType::Int64, raw)
+    }
+
+    /// Stores `len` little-endian values (`raw`) as the initializer `name` of shape `dims`.
+    fn initializer(
+        &mut self,
+        name: &str,
+        dims: &[i64],
+        len: usize,
+        data_type: DataType,
+        raw_data: Vec<u8>,
+    ) -> String {
+        assert_eq!(
+            dims.iter().product::<i64>() as usize,
+            len,
+            "initializer `{name}`: {dims:?} does not hold {len} values"
+        );
         self.initializers.push(pb::TensorProto {
             dims: dims.to_vec(),
-            data_type: DataType::Int64 as i32,
+            data_type: data_type as i32,
             name: name.to_string(),
-            raw_data: data.iter().flat_map(|v| v.to_le_bytes()).collect(),
+            raw_data,
             ..Default::default()
         });
         name.to_string()
