@@ -5,6 +5,7 @@ mod dp_cmd;
 mod expert_cmd;
 mod export_cmd;
 mod motions_cmd;
+mod play;
 mod plot;
 mod render_cmd;
 mod sim_cmd;
@@ -53,6 +54,8 @@ enum Command {
     Report(study_cmd::ReportArgs),
     /// Headless video of policies on a target (side by side), H.264 via ffmpeg.
     Render(render_cmd::RenderArgs),
+    /// A live window on a policy at real time, steered from the keyboard (W/S A/D Q/E).
+    Play(play::PlayArgs),
     /// Policies out of drdp: ONNX graphs with a JSON sidecar for robot-side programs.
     Export {
         #[command(subcommand)]
@@ -70,7 +73,7 @@ fn main() {
         .with_writer(std::io::stderr)
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("DRDP_LOG")
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn,winit=error")),
         )
         .init();
     let cli = Cli::parse();
@@ -87,6 +90,7 @@ fn main() {
         Command::Render(a) => render_cmd::run(a),
         Command::Report(a) => study_cmd::run_report(a),
         Command::Export { command } => export_cmd::run(command),
+        Command::Play(a) => play::run(a),
     };
     if let Err(e) = result {
         // One line: what failed and why, from the outermost context inwards.

@@ -51,7 +51,11 @@ pub struct RenderArgs {
     json: bool,
 }
 
-fn load_policy(spec: &str, ddim: usize, seed: u64) -> Result<(String, Box<dyn BatchPolicy>)> {
+pub(crate) fn load_policy(
+    spec: &str,
+    ddim: usize,
+    seed: u64,
+) -> Result<(String, Box<dyn BatchPolicy>)> {
     let (kind, dir) = spec.split_once(':').unwrap_or((spec, ""));
     Ok(match kind {
         "zero" => ("zero".into(), Box::new(ZeroPolicy)),
@@ -111,19 +115,36 @@ struct Panel {
     kick_shown: Option<(u32, [f64; 2])>,
 }
 
-fn overlay(buf: &mut [u8], w: usize, h: usize, lines: &[(String, RGBColor)]) -> Result<()> {
+pub(crate) fn overlay(
+    buf: &mut [u8],
+    w: usize,
+    h: usize,
+    lines: &[(String, RGBColor)],
+) -> Result<()> {
+    overlay_at(buf, w, h, lines, (4, 4))
+}
+
+/// A translucent box of text lines with its top left corner at `at` (pixels).
+pub(crate) fn overlay_at(
+    buf: &mut [u8],
+    w: usize,
+    h: usize,
+    lines: &[(String, RGBColor)],
+    at: (i32, i32),
+) -> Result<()> {
     crate::plot::register_font();
     let root = BitMapBackend::with_buffer(buf, (w as u32, h as u32)).into_drawing_area();
-    let box_w = 16 + 9 * lines.iter().map(|l| l.0.chars().count()).max().unwrap_or(0) as i32;
+    let (x0, y0) = at;
+    let box_w = 12 + 9 * lines.iter().map(|l| l.0.chars().count()).max().unwrap_or(0) as i32;
     root.draw(&Rectangle::new(
-        [(4, 4), (box_w, 12 + 20 * lines.len() as i32)],
+        [(x0, y0), (x0 + box_w, y0 + 8 + 20 * lines.len() as i32)],
         BLACK.mix(0.55).filled(),
     ))
     .map_err(|e| anyhow!("{e:?}"))?;
     for (i, (text, color)) in lines.iter().enumerate() {
         root.draw(&Text::new(
             text.clone(),
-            (10, 8 + 20 * i as i32),
+            (x0 + 6, y0 + 4 + 20 * i as i32),
             ("sans-serif", 17).into_font().color(color),
         ))
         .map_err(|e| anyhow!("{e:?}"))?;
