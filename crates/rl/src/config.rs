@@ -126,6 +126,10 @@ pub struct AmpConfig {
     /// The clips hold some features nearly constant (the shoulder yaws within ±0.008 rad), and
     /// (x − mean) / (std + 0.01) turns any departure there into a saturated input.
     pub min_feature_std: f64,
+    /// Instance noise: N(0, σ²) added to every normalized discriminator input, expert and
+    /// policy alike, while the discriminator trains (0: none). It blurs differences finer than
+    /// σ, so D cannot separate the two on a feature the clips hold nearly constant.
+    pub input_noise_std: f64,
 }
 
 impl Default for AmpConfig {
@@ -143,6 +147,7 @@ impl Default for AmpConfig {
             disc_batch: 0,
             normalizer: "expert".into(),
             min_feature_std: 0.0,
+            input_noise_std: 0.0,
         }
     }
 }
@@ -261,6 +266,9 @@ impl ExpertConfig {
         }
         if !(a.min_feature_std >= 0.0 && a.min_feature_std.is_finite()) {
             return bad("amp.min_feature_std", "must be ≥ 0 (0: no floor)");
+        }
+        if !(a.input_noise_std >= 0.0 && a.input_noise_std.is_finite()) {
+            return bad("amp.input_noise_std", "must be ≥ 0 (0: no instance noise)");
         }
         if a.disc_hidden.is_empty() || a.disc_hidden.iter().any(|&h| h <= 0) {
             return bad("amp.disc_hidden", "needs positive layer sizes");

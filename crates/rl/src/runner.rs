@@ -516,6 +516,7 @@ impl Runner {
         let update = {
             let (lib, rb, rng) = (self.library.clone(), self.replay.as_ref(), &mut self.rng);
             let amp_norm = self.amp_norm.clone();
+            let noise_std = self.cfg.amp.input_noise_std as f32;
             if let (true, Some(lib), Some(rb), Some(norm)) =
                 (self.cfg.amp.enabled, lib, rb, amp_norm)
             {
@@ -534,6 +535,13 @@ impl Runner {
                     lib.sample_transitions(&mut sample_rng, &mut exp);
                     for row in exp.chunks_mut(AMP_FEATURE_DIM) {
                         norm.apply(row);
+                    }
+                    // Drawn from the iteration's own stream: a resumed run draws the same.
+                    if noise_std > 0.0 {
+                        for v in pol.iter_mut().chain(exp.iter_mut()) {
+                            let z: f32 = StandardNormal.sample(&mut sample_rng);
+                            *v += noise_std * z;
+                        }
                     }
                     (pol, exp)
                 };
