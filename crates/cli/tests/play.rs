@@ -225,6 +225,32 @@ fn keys_steer_the_robot_in_a_live_window() {
         "the robot moved {walked:.2} m in {seconds:.1} s at 0.5 m/s commanded"
     );
     assert_eq!(lines[last_expert]["falls"], 0, "the expert fell");
+    // The commanded way, in the robot's frame: ahead at about 0.5 m/s, turning left once Q
+    // asked for 0.2 rad/s (heading unwrapped over the 0.1 s lines).
+    let q_at = lines
+        .iter()
+        .position(|l| l["keys"].as_array().unwrap().iter().any(|k| k == "Q"))
+        .unwrap();
+    let span = &lines[q_at + 20..=last_expert];
+    let mean =
+        |f: &dyn Fn(&serde_json::Value) -> f64| span.iter().map(f).sum::<f64>() / span.len() as f64;
+    let vx = mean(&|l| l["velocity"][0].as_f64().unwrap());
+    let vy = mean(&|l| l["velocity"][1].as_f64().unwrap());
+    assert!(
+        vx > 0.3 && vy.abs() < 0.2,
+        "measured ({vx:.2}, {vy:.2}) m/s, commanded (0.5, 0)"
+    );
+    let mut turned = 0.0;
+    for w in lines[q_at..=last_expert].windows(2) {
+        let d = w[1]["heading"].as_f64().unwrap() - w[0]["heading"].as_f64().unwrap();
+        turned +=
+            (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    }
+    let turn_s = lines[last_expert]["t"].as_f64().unwrap() - lines[q_at]["t"].as_f64().unwrap();
+    assert!(
+        turned > 0.25 * 0.2 * turn_s,
+        "turned {turned:.2} rad in {turn_s:.1} s at 0.2 rad/s commanded"
+    );
     assert_eq!(
         lines.last().unwrap()["policy"],
         "zero",

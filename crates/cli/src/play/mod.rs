@@ -56,7 +56,7 @@ pub struct PlayArgs {
     #[arg(long, default_value = ".")]
     screenshots: PathBuf,
     /// Write one JSON line every 0.1 s of simulated time (time, policy, command, measured
-    /// velocity, base position, falls, keys pressed since the line before): what a script or
+    /// velocity, base position and heading, falls, keys pressed since the line before): what a script or
     /// a test reads back.
     #[arg(long)]
     trace: Option<PathBuf>,
@@ -359,13 +359,16 @@ pub fn run(a: PlayArgs) -> Result<()> {
                 if let Some(tr) = trace.as_mut() {
                     let (lin, ang) = env.base_velocity_local();
                     let q = env.data().qpos();
+                    // Heading (yaw of the base, rad) from its quaternion (w, x, y, z).
+                    let heading = (2.0 * (q[3] * q[6] + q[4] * q[5]))
+                        .atan2(1.0 - 2.0 * (q[5] * q[5] + q[6] * q[6]));
                     let line = serde_json::json!({
                         "t": (t_session * 1000.0).round() / 1000.0,
                         "episode": episode, "t_episode": (t_episode * 1000.0).round() / 1000.0,
                         "policy": policies[active].name,
                         "command": steering.command,
                         "velocity": [lin[0], lin[1], ang[2]],
-                        "base": [q[0], q[1], q[2]],
+                        "base": [q[0], q[1], q[2]], "heading": heading,
                         "falls": falls, "keys": last_keys,
                         "perturbing": view.perturbing(),
                     });
