@@ -6,7 +6,7 @@
 PYTHON ?= python3
 CARGO ?= cargo
 
-.PHONY: deps demo test bench fmt clean-deps
+.PHONY: deps demo test slurm-test bench fmt clean-deps
 
 deps:
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "drdp: python3 is missing: install Python 3 with pip (apt install python3-pip) and rerun." >&2; exit 1; }
@@ -14,6 +14,11 @@ deps:
 
 test: deps
 	$(CARGO) test --workspace --release
+
+# The study on a one-node Slurm brought up on this machine (scripts/slurm-local.sh): needs root
+# and `apt-get install slurm-wlm munge`. `make test` runs it too when those are present.
+slurm-test: deps
+	DRDP_REQUIRE_SLURM=1 $(CARGO) test --release -p drdp-cli --test slurm_local -- --nocapture
 
 # The quick study end to end with the shipped expert: collect 3 setups × 2 sizes, train a
 # small diffusion policy on each, evaluate on both targets, print the paper-layout table and

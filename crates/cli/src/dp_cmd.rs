@@ -283,7 +283,20 @@ fn train(a: TrainArgs) -> Result<()> {
     bar.set_position(trainer.step);
     let t0 = Instant::now();
     let first = trainer.step + 1;
+    crate::signals::catch_term();
     for step in first..=cfg.steps {
+        if crate::signals::terminated() {
+            // Preempted or out of time: keep every step done so far, then stop.
+            metrics.sync_data()?;
+            drdp_diffusion::policy::save_checkpoint(&trainer, &a.out)?;
+            trainer.save_state(&a.out)?;
+            bar.abandon();
+            anyhow::bail!(
+                "stopped by SIGTERM after step {}; checkpoint saved in {} (rerun with --resume to continue)",
+                trainer.step,
+                a.out.display()
+            );
+        }
         let loss = trainer.train_step();
         anyhow::ensure!(
             loss.is_finite(),

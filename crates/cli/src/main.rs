@@ -8,6 +8,7 @@ mod motions_cmd;
 mod play;
 mod plot;
 mod render_cmd;
+mod signals;
 mod sim_cmd;
 mod study_cmd;
 

@@ -29,6 +29,14 @@ pub struct StudyArgs {
     /// 1). The numbers do not depend on it.
     #[arg(long)]
     jobs: Option<usize>,
+    /// Print how far the study in this folder is — stages done, running, failed, interrupted,
+    /// missing, by kind — from its files alone; exit 0 when every stage is done, else 3.
+    #[arg(long, value_name = "DIR")]
+    status: Option<PathBuf>,
+    /// Print the grid indices of this kind's unfinished stages as Slurm's --array takes them
+    /// ("0-3,7"; empty when none): what `submit.sh` resubmits.
+    #[arg(long, value_name = "KIND")]
+    missing: Option<String>,
     #[arg(long)]
     json: bool,
 }
@@ -105,7 +113,104 @@ fn preset_path(p: &str) -> PathBuf {
         .join("study.toml")
 }
 
+/// `drdp study --status DIR`.
+fn print_status(dir: &Path, json: bool) -> Result<()> {
+    use drdp_eval::progress::StageState;
+    let study = Study::load(dir)?;
+    let states = study.stage_states();
+    let kinds = ["collect", "train", "eval"];
+    let all = [
+        StageState::Done,
+        StageState::Running,
+        StageState::Failed,
+        StageState::Interrupted,
+        StageState::Missing,
+    ];
+    let count = |kind: &str, s: StageState| {
+        states
+            .iter()
+            .filter(|(st, x, _)| drdp_eval::study::Grid::kind(*st) == kind && *x == s)
+            .count()
+    };
+    let complete = states.iter().all(|(_, s, _)| *s == StageState::Done);
+    if json {
+        let by_kind: serde_json::Map<String, serde_json::Value> = kinds
+            .iter()
+            .map(|k| {
+                let m: serde_json::Map<String, serde_json::Value> = all
+                    .iter()
+                    .map(|s| {
+                        (
+                            serde_json::to_value(s)
+                                .unwrap()
+                                .as_str()
+                                .unwrap()
+                                .to_string(),
+                            count(k, *s).into(),
+                        )
+                    })
+                    .collect();
+                (k.to_string(), m.into())
+            })
+            .collect();
+        let stages: Vec<serde_json::Value> = states
+            .iter()
+            .filter(|(_, s, _)| *s != StageState::Done)
+            .map(|(st, s, m)| serde_json::json!({"stage": study.grid.label(*st), "state": s, "marker": m}))
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({"study": study.preset.name, "complete": complete, "kinds": by_kind, "unfinished": stages})
+        );
+    } else {
+        println!("study `{}` in {}", study.preset.name, study.dir.display());
+        println!(
+            "{:<8} {:>5} {:>8} {:>7} {:>12} {:>8}",
+            "stage", "done", "running", "failed", "interrupted", "missing"
+        );
+        for k in kinds {
+            println!(
+                "{k:<8} {:>5} {:>8} {:>7} {:>12} {:>8}",
+                count(k, StageState::Done),
+                count(k, StageState::Running),
+                count(k, StageState::Failed),
+                count(k, StageState::Interrupted),
+                count(k, StageState::Missing)
+            );
+        }
+        for (st, s, m) in &states {
+            if *s == StageState::Done || *s == StageState::Missing {
+                continue;
+            }
+            let m = m.as_ref();
+            let on = m.map_or(String::new(), |m| match &m.slurm_job {
+                Some(j) => format!(" (Slurm job {j} on {}, pid {})", m.host, m.pid),
+                None => format!(" ({}, pid {})", m.host, m.pid),
+            });
+            let why = m
+                .and_then(|m| {
+                    m.status
+                        .as_ref()
+                        .map(|st| format!(": {st}; log {}", m.log.clone().unwrap_or_default()))
+                })
+                .unwrap_or_default();
+            let state = format!("{s:?}").to_lowercase();
+            println!("  {state} {}{on}{why}", study.grid.label(*st));
+        }
+        if complete {
+            println!("complete: every stage is done");
+        }
+    }
+    if !complete {
+        std::process::exit(3);
+    }
+    Ok(())
+}
+
 pub fn run_study(a: StudyArgs) -> Result<()> {
+    if let Some(dir) = &a.status {
+        return print_status(dir, a.json);
+    }
     let ppath = preset_path(&a.preset);
     if !ppath.exists() {
         bail!(
@@ -121,6 +226,10 @@ pub fn run_study(a: StudyArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("runs/study-{}", preset.name)));
     let study = Study::open(&out, preset)?;
+    if let Some(kind) = &a.missing {
+        println!("{}", study.missing_indices(kind)?);
+        return Ok(());
+    }
     let exe = std::env::current_exe().context("locating the drdp binary")?;
     if let Some(dir) = &a.slurm {
         let s = drdp_eval::slurm::write_slurm(&study, dir, &exe, &ppath)?;
@@ -205,6 +314,21 @@ fn run_stages(
     let mut running: Vec<Running> = Vec::new();
     let mut finished = skipped;
     let t0 = Instant::now();
+    // SIGTERM (Slurm's preemption or time limit, or `kill`): pass it on to the stages, let
+    // them checkpoint, record them as interrupted, stop.
+    crate::signals::catch_term();
+    // Where a stage's messages went: its own log, or with one job at a time the study's
+    // stderr (under Slurm: the task's --output file).
+    let log_of = |r: &Running| {
+        if jobs == 1 {
+            match drdp_eval::progress::slurm_job() {
+                Some(j) => format!("the output file of Slurm task {j}"),
+                None => "the study's stderr".to_string(),
+            }
+        } else {
+            r.log.display().to_string()
+        }
+    };
     while !todo.is_empty() || !running.is_empty() {
         // Start what is ready.
         while running.len() < jobs {
@@ -236,6 +360,7 @@ fn run_stages(
             let child = c
                 .spawn()
                 .with_context(|| format!("starting {}", exe.display()))?;
+            study.mark_running(st, child.id())?;
             running.push(Running {
                 stage: st,
                 cmd,
@@ -257,6 +382,23 @@ fn run_stages(
         // Wait for one to end.
         let mut ended = None;
         while ended.is_none() {
+            if crate::signals::terminated() {
+                for r in &running {
+                    // SAFETY: a plain kill(2) of our own child.
+                    unsafe {
+                        libc::kill(r.child.id() as libc::pid_t, libc::SIGTERM);
+                    }
+                }
+                let n = running.len();
+                for mut r in running.drain(..) {
+                    let status = r.child.wait()?;
+                    study.mark_ended(
+                        r.stage,
+                        Some((format!("stopped by SIGTERM ({status})"), log_of(&r))),
+                    )?;
+                }
+                bail!("stopped by SIGTERM; {n} running stage(s) checkpointed where they could; rerun the same command to resume");
+            }
             for (i, r) in running.iter_mut().enumerate() {
                 if let Some(status) = r.child.try_wait()? {
                     ended = Some((i, status));
@@ -271,8 +413,11 @@ fn run_stages(
         let mut r = running.swap_remove(i);
         let label = g.label(r.stage);
         if !status.success() {
+            study.mark_ended(r.stage, Some((status.to_string(), log_of(&r))))?;
             for mut o in running.drain(..) {
-                let _ = o.child.wait();
+                let ok = o.child.wait().is_ok_and(|s| s.success());
+                let fail = (!ok).then(|| ("failed".to_string(), log_of(&o)));
+                study.mark_ended(o.stage, fail)?;
             }
             let hint = if jobs == 1 {
                 String::new()
@@ -291,6 +436,10 @@ fn run_stages(
                 .read_to_string(&mut text)?;
             write_atomic(to, text.trim().as_bytes())?;
             if !study.is_done(r.stage) {
+                study.mark_ended(
+                    r.stage,
+                    Some(("no valid result".into(), to.display().to_string())),
+                )?;
                 bail!(
                     "stage `{label}` printed no valid result into {}",
                     to.display()
@@ -298,6 +447,7 @@ fn run_stages(
             }
         }
         finished += 1;
+        study.mark_ended(r.stage, None)?;
         study.record_timing(
             r.stage,
             r.started.elapsed().as_secs_f64(),

@@ -6,6 +6,7 @@
 //! - `evaluate`: N environments, one episode each, any `BatchPolicy`.
 //! - `study`: the grid (setups × sizes × seeds × targets) from a preset, its stages and
 //!   their completion markers, the results table, and the Slurm job-array script.
+//! - `progress`: how far a study is from its folder alone (stage markers, `--status`).
 //! - `report`: the paper-layout tables (Markdown, LaTeX, CSV) with the paper's numbers beside,
 //!   and the comparison with the paper (`report::comparison`).
 //! - `compare`: the comparison's statistics (Spearman with ties, Wilson intervals) and the
@@ -13,6 +14,7 @@
 pub mod compare;
 pub mod evaluate;
 pub mod metrics;
+pub mod progress;
 pub mod report;
 pub mod slurm;
 pub mod study;

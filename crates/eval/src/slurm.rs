@@ -2,7 +2,8 @@
 //! cluster. One array per stage kind — collect (one task per dataset), train (per policy),
 //! eval (per evaluation) — chained with `afterok` dependencies, then a merge job that writes
 //! the results table. Every task runs `drdp study --stage KIND --index I`, which skips a
-//! finished stage, so resubmitting after a failure or preemption redoes only what is missing.
+//! finished stage; `submit.sh` submits each array over its unfinished stages only, so
+//! resubmitting after a failure or preemption redoes only what is missing.
 use crate::study::{Stage, Study, StudyError};
 use std::path::{Path, PathBuf};
 
@@ -61,6 +62,10 @@ pub fn write_slurm(
             format!("{kind}.out")
         };
         t += &format!("#SBATCH --output={}\n", logs.join(log).display());
+        // A preempted or requeued task appends to its log; SIGTERM 2 minutes before the time
+        // limit reaches `drdp study` (the batch shell it replaces), which passes it on: a
+        // training saves its checkpoint and the task fails cleanly, to be resubmitted.
+        t += "#SBATCH --open-mode=append\n#SBATCH --requeue\n#SBATCH --signal=B:TERM@120\n";
         for line in &sl.extra {
             t += &format!("#SBATCH {line}\n");
         }
@@ -111,15 +116,48 @@ pub fn write_slurm(
         files.push(p);
     }
     let submit = format!(
-        "#!/bin/bash\n# Submits the study `{}`: collect → train → eval → merge (afterok chain).\n\
-         # Safe to rerun: finished stages are skipped by the tasks themselves.\n\
-         set -euo pipefail\ncd \"$(dirname \"$0\")\"\n\
-         c=$(sbatch --parsable collect.sbatch)\n\
-         t=$(sbatch --parsable --dependency=afterok:${{c%%;*}} train.sbatch)\n\
-         e=$(sbatch --parsable --dependency=afterok:${{t%%;*}} eval.sbatch)\n\
-         m=$(sbatch --parsable --dependency=afterok:${{e%%;*}} merge.sbatch)\n\
-         echo \"submitted: collect $c, train $t, eval $e, merge $m\"\n",
-        study.preset.name
+        r#"#!/bin/bash
+# Submits the study `{name}`: collect → train → eval → merge, each array over its unfinished
+# stages only (`drdp study --missing KIND`), chained with afterok. A task that fails or is
+# cancelled cancels what waits on it (--kill-on-invalid-dep=yes) instead of leaving it pending
+# forever; then rerun this script, which submits only what is still missing. Progress without
+# squeue: drdp study --status {out}
+set -euo pipefail
+cd "$(dirname "$0")"
+drdp={exe}
+preset={preset}
+out={out}
+if [[ -s jobs.txt ]]; then
+    live=$(squeue -h -o %i -j "$(paste -sd, jobs.txt)" 2>/dev/null || true)
+    if [[ -n "$live" ]]; then
+        echo "submit.sh: jobs of the previous submission are still queued or running ($(echo $live | tr ' ' ,)); wait for them or scancel them, then rerun" >&2
+        exit 1
+    fi
+fi
+dep=()
+ids=()
+for kind in collect train eval; do
+    idx=$("$drdp" study --preset "$preset" --out "$out" --missing "$kind")
+    if [[ -z "$idx" ]]; then
+        echo "$kind: nothing missing"
+        continue
+    fi
+    j=$(sbatch --parsable --array="$idx" "${{dep[@]}}" "$kind.sbatch")
+    j=${{j%%;*}}
+    echo "$kind: job $j, array tasks $idx"
+    ids+=("$j")
+    dep=(--dependency=afterok:"$j" --kill-on-invalid-dep=yes)
+done
+m=$(sbatch --parsable "${{dep[@]}}" merge.sbatch)
+m=${{m%%;*}}
+ids+=("$m")
+echo "merge: job $m"
+printf '%s\n' "${{ids[@]}}" > jobs.txt.tmp && mv jobs.txt.tmp jobs.txt
+"#,
+        name = study.preset.name,
+        exe = q(exe),
+        preset = q(preset),
+        out = q(&study.dir),
     );
     let p = dir.join("submit.sh");
     crate::study::write_atomic(&p, submit.as_bytes())?;

@@ -476,6 +476,19 @@ impl Study {
         Ok(Study { dir, preset, grid })
     }
 
+    /// An existing study folder as its record (`study.json`) describes it: for `--status`,
+    /// which needs no preset file.
+    pub fn load(dir: &Path) -> Result<Study, StudyError> {
+        let rec = dir.join("study.json");
+        let text = std::fs::read_to_string(&rec)
+            .map_err(|e| err(&rec, format!("not a study folder ({e})")))?;
+        let preset: StudyPreset = serde_json::from_str(&text)
+            .map_err(|e| err(&rec, format!("malformed study record: {e}")))?;
+        let grid = Grid::expand(&preset)?;
+        let dir = std::fs::canonicalize(dir).map_err(|e| err(dir, e))?;
+        Ok(Study { dir, preset, grid })
+    }
+
     pub fn dataset_dir(&self, i: usize) -> PathBuf {
         self.dir.join("data").join(&self.grid.datasets[i].id)
     }

@@ -151,8 +151,14 @@ fn slurm_scripts_are_well_formed_and_cover_every_cell() {
     }
     assert_eq!(cells.lines().count(), 1 + g.stages().len());
     let submit = std::fs::read_to_string(out.join("submit.sh")).unwrap();
-    assert!(submit.contains("--dependency=afterok:${c%%;*} train.sbatch"));
-    assert!(submit.contains("--dependency=afterok:${e%%;*} merge.sbatch"));
+    // Each array over its missing stages, chained, a failure cancelling what waits on it.
+    assert!(submit.contains("--missing \"$kind\""), "{submit}");
+    assert!(submit.contains("--array=\"$idx\""), "{submit}");
+    assert!(
+        submit.contains("--dependency=afterok:\"$j\" --kill-on-invalid-dep=yes"),
+        "{submit}"
+    );
+    assert!(train.contains("#SBATCH --signal=B:TERM@120\n"), "{train}");
     // bash parses every script.
     for f in files
         .iter()
