@@ -308,3 +308,56 @@ fn paper_sizes_map_a_scaled_study_onto_the_papers_columns() {
     let e = StudyPreset::from_file(&p).unwrap_err().to_string();
     assert!(e.contains("paper_sizes") && e.contains("4M"), "{e}");
 }
+
+#[test]
+fn status_reads_markers_and_missing_lists_what_submit_resubmits() {
+    use drdp_eval::progress::StageState;
+    let d = tmp("status");
+    let p = StudyPreset::from_file(&preset(&d, "\"none\", \"all\"")).unwrap();
+    let s = Study::open(&d.join("study"), p).unwrap();
+    let g = &s.grid;
+    let all = |k: &str| match k {
+        "collect" => g.datasets.len(),
+        "train" => g.trains.len(),
+        _ => g.evals.len(),
+    };
+    for kind in ["collect", "train", "eval"] {
+        assert_eq!(
+            s.missing_indices(kind).unwrap(),
+            format!("0-{}", all(kind) - 1)
+        );
+    }
+    assert!(s.missing_indices("merge").is_err());
+    let state = |s: &Study, st: Stage| {
+        s.stage_states()
+            .into_iter()
+            .find(|x| x.0 == st)
+            .map(|x| (x.1, x.2))
+            .unwrap()
+    };
+    assert_eq!(state(&s, Stage::Train(0)).0, StageState::Missing);
+    // Running here (this process is alive), interrupted (a pid that is gone), failed.
+    s.mark_running(Stage::Train(0), std::process::id()).unwrap();
+    s.mark_running(Stage::Train(1), 999_999_999).unwrap();
+    assert_eq!(state(&s, Stage::Train(0)).0, StageState::Running);
+    assert_eq!(state(&s, Stage::Train(1)).0, StageState::Interrupted);
+    s.mark_ended(
+        Stage::Train(1),
+        Some(("exit status: 1".into(), "log.txt".into())),
+    )
+    .unwrap();
+    let (st, m) = state(&s, Stage::Train(1));
+    assert_eq!(st, StageState::Failed);
+    assert_eq!(m.unwrap().status.as_deref(), Some("exit status: 1"));
+    s.mark_ended(Stage::Train(0), None).unwrap();
+    assert_eq!(state(&s, Stage::Train(0)).0, StageState::Missing);
+    // A finished training is done and drops out of what is resubmitted.
+    std::fs::create_dir_all(s.dp_dir(0)).unwrap();
+    std::fs::write(s.dp_dir(0).join(TRAIN_DONE), "{}").unwrap();
+    assert_eq!(state(&s, Stage::Train(0)).0, StageState::Done);
+    let missing = s.missing_indices("train").unwrap();
+    assert!(!missing.starts_with('0'), "{missing}");
+    // The folder alone describes the study.
+    let loaded = Study::load(&s.dir).unwrap();
+    assert_eq!(loaded.grid.stages(), g.stages());
+}
