@@ -111,6 +111,18 @@ pub struct FeaturesArgs {
     /// Seconds of rollout per env.
     #[arg(long, default_value_t = 10.0)]
     seconds: f64,
+    /// Add N(0, σ²) to every action, as PPO's exploration does in training rollouts (the
+    /// run's action std is in metrics.jsonl: `update.action_std`); 0: the policy's mean.
+    #[arg(long, default_value_t = 0.0)]
+    action_noise: f32,
+    /// Also train fresh discriminators (the run's architecture and gradient penalty) on these
+    /// pairs — on every feature, on each group alone, on all but each group — and report
+    /// their held-out accuracy: which features let it separate policy from reference.
+    #[arg(long)]
+    probe: bool,
+    /// Training batches per probe.
+    #[arg(long, default_value_t = 400)]
+    probe_steps: usize,
     #[command(flatten)]
     episodes: Episodes,
     #[arg(long)]
@@ -399,8 +411,20 @@ fn features(a: FeaturesArgs) -> Result<()> {
     let env = target.config()?;
     let steps = (a.seconds / env.control.policy_dt_s()).round() as usize;
     let e = &a.episodes;
-    let pol =
-        diag::policy_transitions(&mut policy, env, e.envs, steps, e.seed, e.threads, &assets)?;
+    anyhow::ensure!(
+        a.action_noise >= 0.0 && a.action_noise.is_finite(),
+        "--action-noise must be ≥ 0"
+    );
+    let pol = diag::policy_transitions(
+        &mut policy,
+        env,
+        e.envs,
+        steps,
+        e.seed,
+        e.threads,
+        a.action_noise,
+        &assets,
+    )?;
     let n = pol.len() / (2 * drdp_motion::AMP_FEATURE_DIM);
     let norm = drdp_rl::runner::amp_feature_normalizer(Some(&lib), &cfg.amp, cfg.ppo.obs_clip);
     let reference = diag::reference_transitions(&lib, n, e.seed);
@@ -408,10 +432,49 @@ fn features(a: FeaturesArgs) -> Result<()> {
     let reference2 = diag::reference_transitions(&lib, n, e.seed + 1);
     let stats = diag::compare(&pol, &reference, &norm);
     let floor = diag::compare(&reference2, &reference, &norm);
+    // Probes: (label, visible features) → held-out accuracy.
+    let mut probes: Vec<(String, f64)> = Vec::new();
+    if a.probe {
+        tch::set_num_threads(e.threads.max(1) as i32);
+        let d = drdp_motion::AMP_FEATURE_DIM;
+        let both = |r: &std::ops::Range<usize>| -> Vec<usize> {
+            r.clone().chain(r.start + d..r.end + d).collect()
+        };
+        let mut sets: Vec<(String, Vec<usize>)> =
+            vec![("all features".into(), (0..2 * d).collect())];
+        for (g, r) in diag::GROUPS {
+            sets.push((format!("{g} alone"), both(r)));
+        }
+        for (g, r) in diag::GROUPS {
+            let drop = both(r);
+            sets.push((
+                format!("all but {g}"),
+                (0..2 * d).filter(|c| !drop.contains(c)).collect(),
+            ));
+        }
+        for (label, feats) in sets {
+            let acc = diag::probe_accuracy(
+                &pol,
+                &reference,
+                &norm,
+                &feats,
+                &cfg.amp.disc_hidden,
+                cfg.amp.grad_penalty,
+                a.probe_steps,
+                e.seed,
+            );
+            eprintln!("probe {label}: held-out accuracy {acc:.3}");
+            probes.push((label, acc));
+        }
+    }
     if a.json {
+        let probes: serde_json::Map<String, serde_json::Value> = probes
+            .iter()
+            .map(|(l, v)| (l.clone(), (*v).into()))
+            .collect();
         println!(
             "{}",
-            serde_json::json!({"pairs": n, "target": target.name(), "policy_vs_reference": stats, "reference_vs_reference": floor})
+            serde_json::json!({"pairs": n, "target": target.name(), "action_noise": a.action_noise, "policy_vs_reference": stats, "reference_vs_reference": floor, "probes": probes})
         );
         return Ok(());
     }
@@ -443,6 +506,15 @@ fn features(a: FeaturesArgs) -> Result<()> {
             f.best_threshold_accuracy,
             f.frechet
         );
+    }
+    if !probes.is_empty() {
+        println!(
+            "fresh discriminators ({:?}, gradient penalty {}, {} batches), held-out accuracy:",
+            cfg.amp.disc_hidden, cfg.amp.grad_penalty, a.probe_steps
+        );
+        for (label, acc) in &probes {
+            println!("  {label:<22} {acc:.3}");
+        }
     }
     Ok(())
 }

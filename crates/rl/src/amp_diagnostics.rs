@@ -41,7 +41,9 @@ pub struct GroupStat {
 }
 
 /// (s, s′) AMP-feature pairs of `policy` acting in `steps` policy steps of `envs` envs on
-/// `cfg`; pairs that straddle a reset are dropped.
+/// `cfg`; pairs that straddle a reset are dropped. `action_noise`: N(0, σ²) added to every
+/// action, as PPO's exploration adds it during training rollouts (0: the policy's mean).
+#[allow(clippy::too_many_arguments)]
 pub fn policy_transitions(
     policy: &mut dyn BatchPolicy,
     cfg: SimConfig,
@@ -49,8 +51,12 @@ pub fn policy_transitions(
     steps: usize,
     seed: u64,
     threads: usize,
+    action_noise: f32,
     assets: &Path,
 ) -> Result<Vec<f32>, drdp_sim::SimError> {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+    let mut noise_rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0xAC71_0A5E);
     let shared: Arc<EnvShared> = EnvShared::new(cfg, assets)?;
     let layout = shared.layout.clone();
     let mut venv = drdp_sim::VecEnv::new(shared, envs, seed, threads)?;
@@ -65,6 +71,12 @@ pub fn policy_transitions(
     for _ in 0..steps {
         before.copy_from_slice(&venv.features);
         policy.act(&venv.obs, &venv.privileged, &mut actions);
+        if action_noise > 0.0 {
+            for a in actions.iter_mut() {
+                let z: f32 = StandardNormal.sample(&mut noise_rng);
+                *a += action_noise * z;
+            }
+        }
         venv.step(&actions)?;
         for e in 0..envs {
             let ended = venv.terminated[e] == 1 || venv.timed_out[e] == 1;
@@ -87,6 +99,90 @@ pub fn reference_transitions(lib: &MotionLibrary, n: usize, seed: u64) -> Vec<f3
     let mut out = vec![0.0f32; n * 2 * AMP_FEATURE_DIM];
     lib.sample_transitions(&mut rng, &mut out);
     out
+}
+
+/// How separable policy and reference pairs are to a discriminator that sees only
+/// `features` (indices into the 2 × 57 pair layout): one trained from scratch as the run's is
+/// (LSGAN loss, gradient penalty on reference inputs, hidden sizes `hidden`) for `steps`
+/// batches of 512 on 80 % of the pairs, its accuracy on the other 20 % (policy and reference
+/// averaged; 0.5: inseparable). Deterministic in `seed`.
+#[allow(clippy::too_many_arguments)]
+pub fn probe_accuracy(
+    policy: &[f32],
+    reference: &[f32],
+    norm: &Normalizer,
+    features: &[usize],
+    hidden: &[i64],
+    grad_penalty: f64,
+    steps: usize,
+    seed: u64,
+) -> f64 {
+    use rand::seq::SliceRandom;
+    use rand::{Rng, SeedableRng};
+    let width = 2 * AMP_FEATURE_DIM;
+    let pick = |pairs: &[f32]| -> Vec<f32> {
+        normalized_pairs(pairs, norm)
+            .chunks(width)
+            .flat_map(|r| features.iter().map(|&c| r[c]).collect::<Vec<_>>())
+            .collect()
+    };
+    let (p, r) = (pick(policy), pick(reference));
+    let k = features.len();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let split = |rows: &[f32], rng: &mut rand_chacha::ChaCha8Rng| {
+        let n = rows.len() / k;
+        let mut idx: Vec<usize> = (0..n).collect();
+        idx.shuffle(rng);
+        let cut = n * 4 / 5;
+        let take = |ix: &[usize]| -> Vec<f32> {
+            ix.iter()
+                .flat_map(|&i| rows[i * k..(i + 1) * k].iter().copied())
+                .collect()
+        };
+        (take(&idx[..cut]), take(&idx[cut..]))
+    };
+    let (p_train, p_test) = split(&p, &mut rng);
+    let (r_train, r_test) = split(&r, &mut rng);
+    tch::manual_seed(seed as i64);
+    let vs = tch::nn::VarStore::new(tch::Device::Cpu);
+    let disc = crate::networks::Discriminator::new(&vs.root(), k as i64, hidden);
+    let mut opt = {
+        use tch::nn::OptimizerConfig;
+        tch::nn::Adam::default().build(&vs, 3e-4).expect("adam")
+    };
+    let b = 512usize;
+    let batch = |rows: &[f32], rng: &mut rand_chacha::ChaCha8Rng| {
+        let n = rows.len() / k;
+        let v: Vec<f32> = (0..b)
+            .flat_map(|_| {
+                let i = rng.random_range(0..n);
+                rows[i * k..(i + 1) * k].to_vec()
+            })
+            .collect();
+        Tensor::from_slice(&v).view([b as i64, k as i64])
+    };
+    for _ in 0..steps {
+        let pol = batch(&p_train, &mut rng);
+        let exp = batch(&r_train, &mut rng).set_requires_grad(true);
+        let (dp, de) = (disc.forward(&pol), disc.forward(&exp));
+        let loss = crate::amp::lsgan_loss(&de, &dp)
+            + crate::amp::gradient_penalty(&de, &exp) * grad_penalty;
+        opt.zero_grad();
+        loss.backward();
+        opt.step();
+    }
+    tch::no_grad(|| {
+        let acc = |rows: &[f32], sign: f64| {
+            let n = (rows.len() / k) as i64;
+            let d = disc.forward(&Tensor::from_slice(rows).view([n, k as i64]));
+            (d * sign)
+                .gt(0.0)
+                .to_kind(Kind::Float)
+                .mean(Kind::Float)
+                .double_value(&[])
+        };
+        0.5 * (acc(&r_test, 1.0) + acc(&p_test, -1.0))
+    })
 }
 
 fn normalized_pairs(pairs: &[f32], norm: &Normalizer) -> Vec<f32> {
@@ -238,5 +334,25 @@ mod tests {
         // Half overlapping: 75 %.
         let c: Vec<f64> = (50..150).map(|i| i as f64).collect();
         assert!((best_threshold_accuracy(&a, &c) - 0.75).abs() < 0.01);
+    }
+
+    #[test]
+    fn a_probe_separates_what_differs_and_only_that() {
+        // Policy and reference pairs equal in every feature but one: the probe that sees that
+        // feature separates them, the one that does not stays near chance.
+        let _g = drdp_nn::rng::hold(5);
+        let w = 2 * AMP_FEATURE_DIM;
+        let n = 3000;
+        let r = Vec::<f32>::try_from(Tensor::randn([n * w as i64], tch::kind::FLOAT_CPU)).unwrap();
+        let mut p =
+            Vec::<f32>::try_from(Tensor::randn([n * w as i64], tch::kind::FLOAT_CPU)).unwrap();
+        for row in p.chunks_mut(w) {
+            row[3] += 3.0;
+        }
+        let norm = Normalizer::new(AMP_FEATURE_DIM, 10.0);
+        let sees = probe_accuracy(&p, &r, &norm, &[2, 3, 4], &[32], 0.0, 300, 1);
+        let blind = probe_accuracy(&p, &r, &norm, &[2, 4, 5], &[32], 0.0, 300, 1);
+        assert!(sees > 0.9, "{sees}");
+        assert!((blind - 0.5).abs() < 0.06, "{blind}");
     }
 }
