@@ -39,11 +39,12 @@ pub struct RetargetArgs {
     file: PathBuf,
     #[arg(long)]
     out: PathBuf,
-    /// Import settings (TOML: unit_scale_m, y_up, skeleton = "cmu" | "lafan1", [joint_map], fps).
+    /// Import settings (TOML: unit_scale_m, y_up, skeleton, [joint_map], fps).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Skeleton naming, when no --config: cmu or lafan1.
-    #[arg(long, default_value = "cmu")]
+    /// Skeleton naming, when no --config: auto (detected from the joint names), cmu, cmu-asf,
+    /// cmu-hip, lafan1, mixamo or generic.
+    #[arg(long, default_value = "auto")]
     skeleton: String,
     #[arg(long)]
     assets: Option<PathBuf>,
@@ -121,6 +122,10 @@ fn synth(a: SynthArgs) -> Result<()> {
     Ok(())
 }
 
+/// A frame with a keypoint farther than this from its target is reported (issue 19: ≤ 10 cm
+/// on every frame of a walking clip).
+const FRAME_ERROR_LIMIT_M: f64 = 0.10;
+
 fn retarget(a: RetargetArgs) -> Result<()> {
     let cfg = match &a.config {
         Some(p) => BvhImportConfig::from_file(p)?,
@@ -129,7 +134,11 @@ fn retarget(a: RetargetArgs) -> Result<()> {
             ..BvhImportConfig::default()
         },
     };
-    let traj = bvh::import(&a.file, &cfg)?;
+    let parsed = bvh::Bvh::load(&a.file)?;
+    let (skeleton, traj) = bvh::to_keypoints_detected(&parsed, &cfg, &a.file)?;
+    if !a.json {
+        eprintln!("{}: skeleton `{skeleton}`", a.file.display());
+    }
     let assets = a.assets.unwrap_or_else(default_assets_dir);
     let mut rt = Retargeter::new(&assets, IkConfig::default())?;
     let name = a
@@ -138,15 +147,34 @@ fn retarget(a: RetargetArgs) -> Result<()> {
         .map_or("clip".into(), |s| s.to_string_lossy().into_owned());
     let (clip, report) = rt.retarget(&name, &traj)?;
     clip.save(&a.out)?;
+    let over = report.frames_over(FRAME_ERROR_LIMIT_M);
+    let worst: Vec<serde_json::Value> = report
+        .worst_frames(10)
+        .into_iter()
+        .map(|(f, e, k)| json!({"frame": f, "t_s": f as f64 / traj.fps, "error_m": e, "keypoint": k}))
+        .collect();
+    if over > 0 {
+        let (f, e, k) = report.worst_frames(1).remove(0);
+        eprintln!(
+            "drdp: warning: {}: {over} of {} frames have a keypoint more than {:.0} cm off (worst: frame {f}, t {:.2} s, {k} {:.1} cm); see worst_frames in --json",
+            a.file.display(),
+            report.frames,
+            100.0 * FRAME_ERROR_LIMIT_M,
+            f as f64 / traj.fps,
+            100.0 * e
+        );
+    }
     if a.json {
         println!(
             "{}",
             json!({
-                "file": a.file, "out": a.out, "frames": report.frames,
+                "file": a.file, "out": a.out, "frames": report.frames, "skeleton": skeleton,
                 "mean_keypoint_error_m": report.mean_keypoint_error_m,
                 "max_keypoint_error_m": report.max_keypoint_error_m,
                 "max_foot_penetration_m": report.max_foot_penetration_m,
                 "max_error_by_keypoint_m": report.max_error_by_keypoint.iter().map(|(k, e)| (k.clone(), *e)).collect::<std::collections::BTreeMap<_, _>>(),
+                "frames_over_limit": over, "frame_error_limit_m": FRAME_ERROR_LIMIT_M,
+                "worst_frames": worst,
             })
         );
     } else {

@@ -1,6 +1,6 @@
 //! BVH motion capture import: a parser for the format (HIERARCHY with ROOT / JOINT /
 //! End Site, CHANNELS in any order, MOTION frames), forward kinematics, unit and axis
-//! conversion (Y-up → Z-up), a joint-name map for CMU and LAFAN1 skeletons (overridable in
+//! conversion (Y-up → Z-up), joint-name maps for the common skeletons, detected (overridable in
 //! TOML), and scaling of the human to H1's proportions — producing a `KeypointTrajectory`.
 //! Malformed input gives an error naming the line and what was expected; no input panics.
 use crate::error::{MotionError, Result};
@@ -288,6 +288,16 @@ impl Bvh {
         self.joints.iter().position(|j| j.name == name)
     }
 
+    /// As `joint_index`, also matching a name behind a namespace prefix (Mixamo's
+    /// `mixamorig:LeftUpLeg` for `LeftUpLeg`).
+    pub fn find_joint(&self, name: &str) -> Option<usize> {
+        self.joint_index(name).or_else(|| {
+            self.joints
+                .iter()
+                .position(|j| j.name.rsplit_once(':').is_some_and(|(_, n)| n == name))
+        })
+    }
+
     /// World positions of every joint at every frame, in the file's units and axes.
     pub fn forward_kinematics(&self) -> Vec<Vec<[f64; 3]>> {
         let mut out = Vec::with_capacity(self.frames());
@@ -375,6 +385,43 @@ pub struct JointMap {
     pub right_hand: Option<String>,
 }
 
+/// The skeleton namings `--skeleton auto` recognizes, in the order it tries them: (name,
+/// what it is, its joint map).
+pub fn known_skeletons() -> Vec<(&'static str, &'static str, JointMap)> {
+    vec![
+        (
+            "cmu",
+            "CMU as converted to BVH by cgspeed (LeftUpLeg, LeftLeg, LeftFoot, LeftToeBase)",
+            JointMap::cmu(),
+        ),
+        (
+            "cmu-asf",
+            "CMU converted straight from ASF/AMC (lfemur, ltibia, lfoot, ltoes, lhumerus)",
+            JointMap::cmu_asf(),
+        ),
+        (
+            "cmu-hip",
+            "CMU with LeftHip, LeftKnee, LeftAnkle, LeftToe (the 3ds Max-friendly release)",
+            JointMap::cmu_hip(),
+        ),
+        (
+            "lafan1",
+            "Ubisoft LAFAN1 (LeftUpLeg, LeftLeg, LeftFoot, LeftToe)",
+            JointMap::lafan1(),
+        ),
+        (
+            "mixamo",
+            "Mixamo (mixamorig:LeftUpLeg, …; any `prefix:` is ignored)",
+            JointMap::cmu(),
+        ),
+        (
+            "generic",
+            "LeftUpLeg / LeftLeg / LeftFoot without toes or arms",
+            JointMap::generic(),
+        ),
+    ]
+}
+
 impl JointMap {
     /// CMU mocap as converted to BVH (cgspeed): Hips, LeftUpLeg, LeftLeg, LeftFoot, LeftToeBase, …
     pub fn cmu() -> JointMap {
@@ -383,6 +430,75 @@ impl JointMap {
     /// Ubisoft LAFAN1: the same names except the toes (LeftToe, RightToe).
     pub fn lafan1() -> JointMap {
         Self::named("LeftToe", "RightToe")
+    }
+    /// The legs only, in the LeftUpLeg scheme.
+    pub fn generic() -> JointMap {
+        JointMap {
+            left_toe: None,
+            right_toe: None,
+            left_shoulder: None,
+            right_shoulder: None,
+            left_elbow: None,
+            right_elbow: None,
+            left_hand: None,
+            right_hand: None,
+            ..Self::named("", "")
+        }
+    }
+    /// CMU ASF bone names: a BVH joint sits at its bone's start (lfemur at the hip).
+    pub fn cmu_asf() -> JointMap {
+        Self::from_names(
+            [
+                "lfemur", "rfemur", "ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes",
+            ],
+            [
+                "lhumerus", "rhumerus", "lradius", "rradius", "lwrist", "rwrist",
+            ],
+        )
+    }
+    /// CMU's 3ds Max-friendly naming: LeftHip (the hip), LeftKnee, LeftAnkle, LeftToe,
+    /// LeftShoulder (the shoulder), LeftElbow, LeftWrist.
+    pub fn cmu_hip() -> JointMap {
+        Self::from_names(
+            [
+                "LeftHip",
+                "RightHip",
+                "LeftKnee",
+                "RightKnee",
+                "LeftAnkle",
+                "RightAnkle",
+                "LeftToe",
+                "RightToe",
+            ],
+            [
+                "LeftShoulder",
+                "RightShoulder",
+                "LeftElbow",
+                "RightElbow",
+                "LeftWrist",
+                "RightWrist",
+            ],
+        )
+    }
+    /// Legs (hips, knees, feet, toes; left then right) and arms (shoulders, elbows, hands).
+    fn from_names(legs: [&str; 8], arms: [&str; 6]) -> JointMap {
+        let s = |v: &str| v.to_string();
+        JointMap {
+            left_hip: s(legs[0]),
+            right_hip: s(legs[1]),
+            left_knee: s(legs[2]),
+            right_knee: s(legs[3]),
+            left_foot: s(legs[4]),
+            right_foot: s(legs[5]),
+            left_toe: Some(s(legs[6])),
+            right_toe: Some(s(legs[7])),
+            left_shoulder: Some(s(arms[0])),
+            right_shoulder: Some(s(arms[1])),
+            left_elbow: Some(s(arms[2])),
+            right_elbow: Some(s(arms[3])),
+            left_hand: Some(s(arms[4])),
+            right_hand: Some(s(arms[5])),
+        }
     }
     fn named(ltoe: &str, rtoe: &str) -> JointMap {
         let s = |v: &str| v.to_string();
@@ -413,7 +529,8 @@ pub struct BvhImportConfig {
     pub unit_scale_m: f64,
     /// The file's up axis is Y (BVH's usual convention); false means it is already Z.
     pub y_up: bool,
-    /// `cmu` or `lafan1`; `joint_map` overrides it.
+    /// `auto` (detected from the joint names), or one of `known_skeletons()`: `cmu`,
+    /// `cmu-asf`, `cmu-hip`, `lafan1`, `mixamo`, `generic`; `joint_map` overrides it.
     pub skeleton: String,
     pub joint_map: Option<JointMap>,
     /// Output rate (Hz); the policy rate.
@@ -425,7 +542,7 @@ impl Default for BvhImportConfig {
         BvhImportConfig {
             unit_scale_m: 0.01,
             y_up: true,
-            skeleton: "cmu".into(),
+            skeleton: "auto".into(),
             joint_map: None,
             fps: 50.0,
         }
@@ -442,7 +559,9 @@ impl BvhImportConfig {
             path: path.to_path_buf(),
             message: e.to_string().trim().replace('\n', " "),
         })?;
-        cfg.map()?;
+        if cfg.skeleton != "auto" {
+            cfg.map()?;
+        }
         if !(cfg.unit_scale_m.is_finite() && cfg.unit_scale_m > 0.0) {
             return Err(MotionError::Config {
                 key: "unit_scale_m".into(),
@@ -462,16 +581,108 @@ impl BvhImportConfig {
         if let Some(m) = &self.joint_map {
             return Ok(m.clone());
         }
-        match self.skeleton.as_str() {
-            "cmu" => Ok(JointMap::cmu()),
-            "lafan1" => Ok(JointMap::lafan1()),
-            other => Err(MotionError::Config {
+        known_skeletons()
+            .into_iter()
+            .find(|(name, _, _)| *name == self.skeleton)
+            .map(|(_, _, m)| m)
+            .ok_or_else(|| MotionError::Config {
                 key: "skeleton".into(),
-                message: format!("unknown skeleton `{other}`; use cmu, lafan1 or give [joint_map]"),
-            }),
+                message: format!(
+                    "unknown skeleton `{}`; use auto, {} or give [joint_map]",
+                    self.skeleton,
+                    known_skeletons()
+                        .iter()
+                        .map(|k| k.0)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            })
+    }
+
+    /// The joint map for `bvh`: `[joint_map]` if given, the named skeleton, or with `auto`
+    /// the first known naming whose hip, knee and foot joints the file has (optional joints it
+    /// lacks are left out). Returns the skeleton's name with it.
+    pub fn resolve(&self, bvh: &Bvh, path: &Path) -> Result<(String, JointMap)> {
+        if self.joint_map.is_some() || self.skeleton != "auto" {
+            let name = if self.joint_map.is_some() {
+                "joint_map"
+            } else {
+                self.skeleton.as_str()
+            };
+            return Ok((name.to_string(), self.map()?));
         }
+        // Every naming whose hips, knees and feet the file has; the best is the one with the
+        // most of its optional joints present less those missing (LAFAN1's toes beat cgspeed's
+        // absent ones; a legs-only file gets the legs-only scheme); ties go to the first.
+        let has = |n: &str| !n.is_empty() && bvh.find_joint(n).is_some();
+        let mut best: Option<(i32, &'static str, JointMap)> = None;
+        for (name, _, map) in known_skeletons() {
+            let required = [
+                &map.left_hip,
+                &map.right_hip,
+                &map.left_knee,
+                &map.right_knee,
+                &map.left_foot,
+                &map.right_foot,
+            ];
+            if !required.iter().all(|n| has(n)) {
+                continue;
+            }
+            let optional = [
+                &map.left_toe,
+                &map.right_toe,
+                &map.left_shoulder,
+                &map.right_shoulder,
+                &map.left_elbow,
+                &map.right_elbow,
+                &map.left_hand,
+                &map.right_hand,
+            ];
+            let score: i32 = optional
+                .iter()
+                .filter_map(|o| o.as_ref())
+                .map(|n| if has(n) { 1 } else { -1 })
+                .sum();
+            if best.as_ref().is_none_or(|b| score > b.0) {
+                best = Some((score, name, map));
+            }
+        }
+        if let Some((_, name, map)) = best {
+            let keep = |o: &Option<String>| o.clone().filter(|n| has(n));
+            let m = JointMap {
+                left_toe: keep(&map.left_toe),
+                right_toe: keep(&map.right_toe),
+                left_shoulder: keep(&map.left_shoulder),
+                right_shoulder: keep(&map.right_shoulder),
+                left_elbow: keep(&map.left_elbow),
+                right_elbow: keep(&map.right_elbow),
+                left_hand: keep(&map.left_hand),
+                right_hand: keep(&map.right_hand),
+                ..map
+            };
+            // Mixamo and cgspeed share names; say which one by the prefix.
+            let name = if name == "cmu" && bvh.joints.iter().any(|j| j.name.contains(':')) {
+                "mixamo"
+            } else {
+                name
+            };
+            return Ok((name.to_string(), m));
+        }
+        Err(MotionError::Config {
+            key: "skeleton".into(),
+            message: format!(
+                "{}: no known skeleton naming matches ({}); its joints are: {}; give --config with [joint_map]",
+                path.display(),
+                known_skeletons().iter().map(|k| k.0).collect::<Vec<_>>().join(", "),
+                bvh.joints.iter().map(|j| j.name.as_str()).collect::<Vec<_>>().join(", ")
+            ),
+        })
     }
 }
+
+/// How far a foot may point away from the pelvis heading (rad): within H1's hip yaw range
+/// (±0.43 rad) with room for the IK.
+const FOOT_YAW_MAX_RAD: f64 = 0.3;
 
 /// H1's ankle height above flat ground with the sole flat (m).
 const H1_ANKLE_HEIGHT_M: f64 = 0.0713;
@@ -492,14 +703,23 @@ fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 
 /// Converts parsed BVH motion into H1-scaled keypoints (z up, metres, `cfg.fps`).
 pub fn to_keypoints(bvh: &Bvh, cfg: &BvhImportConfig, path: &Path) -> Result<KeypointTrajectory> {
-    let map = cfg.map()?;
+    Ok(to_keypoints_detected(bvh, cfg, path)?.1)
+}
+
+/// As `to_keypoints`, also returning the skeleton naming used (detected with `auto`).
+pub fn to_keypoints_detected(
+    bvh: &Bvh,
+    cfg: &BvhImportConfig,
+    path: &Path,
+) -> Result<(String, KeypointTrajectory)> {
+    let (skeleton, map) = cfg.resolve(bvh, path)?;
     let find = |name: &str, field: &str| {
-        bvh.joint_index(name).ok_or_else(|| MotionError::Config {
+        bvh.find_joint(name).ok_or_else(|| MotionError::Config {
             key: format!("joint_map.{field}"),
             message: format!(
                 "{}: no joint named `{name}` (skeleton `{}`); the file has: {}",
                 path.display(),
-                cfg.skeleton,
+                skeleton,
                 bvh.joints
                     .iter()
                     .map(|j| j.name.as_str())
@@ -573,9 +793,11 @@ pub fn to_keypoints(bvh: &Bvh, cfg: &BvhImportConfig, path: &Path) -> Result<Key
     let floor = foot_z[foot_z.len() / 20] * k - H1_ANKLE_HEIGHT_M;
     let place = |p: &[f64; 3]| [p[0] * k, p[1] * k, p[2] * k - floor];
     // Humans have narrower hips than H1 (legs 0.203 m either side of the pelvis centre):
-    // stretch leg keypoints sideways, in the pelvis heading frame.
+    // move each leg's keypoints sideways by the difference, in the pelvis heading frame. A
+    // shift, not a stretch: scaling the whole lateral offset by H1/human hip width (≈ 2–3)
+    // put a wide step's foot a metre out, beyond the leg's reach.
     let half_width = |a: usize, b: usize| 0.5 * k * dist(&f0[a], &f0[b]);
-    let leg_ratio = H1_HIP_HALF_WIDTH_M / half_width(lhip, rhip).max(1e-6);
+    let leg_shift = H1_HIP_HALF_WIDTH_M - half_width(lhip, rhip);
     // Arms are re-based on H1's shoulders and scaled to H1's arm length.
     let arm_len = |sho: usize, elb: Option<usize>, hand: Option<usize>| match (elb, hand) {
         (Some(e), Some(h)) => k * (dist(&f0[sho], &f0[e]) + dist(&f0[e], &f0[h])),
@@ -599,9 +821,26 @@ pub fn to_keypoints(bvh: &Bvh, cfg: &BvhImportConfig, path: &Path) -> Result<Key
         // Forward is the left-pointing hip axis turned −90° about z.
         (-lat[0]).atan2(lat[1])
     };
-    let foot_yaw = |f: &Vec<[f64; 3]>, foot: usize, toe: Option<usize>| match toe {
-        Some(t) => (f[t][1] - f[foot][1]).atan2(f[t][0] - f[foot][0]),
-        None => heading(f),
+    // A foot's yaw from its toe, kept within what H1's hips can turn (its ankles have no
+    // yaw): the heading when the toe points mostly down (a swinging or pushing-off foot,
+    // whose horizontal toe direction is noise), and at most FOOT_YAW_MAX_RAD from the
+    // heading. Unclamped, a toe-out or pointed foot drove the hip yaw to its limit and the
+    // knee 20 cm sideways.
+    let foot_yaw = |f: &Vec<[f64; 3]>, foot: usize, toe: Option<usize>| {
+        let h = heading(f);
+        let Some(t) = toe else { return h };
+        let d = [
+            f[t][0] - f[foot][0],
+            f[t][1] - f[foot][1],
+            f[t][2] - f[foot][2],
+        ];
+        let horizontal = d[0].hypot(d[1]);
+        if horizontal < 0.5 * (horizontal.hypot(d[2])) {
+            return h;
+        }
+        let rel = (d[1].atan2(d[0]) - h + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        h + rel.clamp(-FOOT_YAW_MAX_RAD, FOOT_YAW_MAX_RAD)
     };
     let mut tracks = vec![
         Track::empty(Keypoint::Pelvis, true),
@@ -641,11 +880,12 @@ pub fn to_keypoints(bvh: &Bvh, cfg: &BvhImportConfig, path: &Path) -> Result<Key
             0.5 * (lh[2] + rh[2]),
         ];
         let pelvis_target = [hips[0], hips[1], hips[2] + H1_PELVIS_ABOVE_HIP_M];
-        let leg = |j: usize| {
+        // side: +1 left, −1 right.
+        let leg = |j: usize, side: f64| {
             let x = place(&f[j]);
             let d = [x[0] - hips[0], x[1] - hips[1]];
             let (fwd, lat) = (cy * d[0] + sy * d[1], -sy * d[0] + cy * d[1]);
-            to_world(fwd, lat * leg_ratio, x[2] - hips[2], hips)
+            to_world(fwd, lat + side * leg_shift, x[2] - hips[2], hips)
         };
         let arm = |j: usize, side: f64, sho: Option<usize>| match sho {
             Some(s) => {
@@ -662,20 +902,20 @@ pub fn to_keypoints(bvh: &Bvh, cfg: &BvhImportConfig, path: &Path) -> Result<Key
         };
         tracks[0].pos.push(pelvis_target);
         tracks[0].quat.as_mut().unwrap().push(quat_from_yaw(yaw));
-        tracks[1].pos.push(leg(lfoot));
+        tracks[1].pos.push(leg(lfoot, 1.0));
         tracks[1]
             .quat
             .as_mut()
             .unwrap()
             .push(quat_from_yaw(foot_yaw(f, lfoot, ltoe)));
-        tracks[2].pos.push(leg(rfoot));
+        tracks[2].pos.push(leg(rfoot, -1.0));
         tracks[2]
             .quat
             .as_mut()
             .unwrap()
             .push(quat_from_yaw(foot_yaw(f, rfoot, rtoe)));
-        tracks[3].pos.push(leg(lknee));
-        tracks[4].pos.push(leg(rknee));
+        tracks[3].pos.push(leg(lknee, 1.0));
+        tracks[4].pos.push(leg(rknee, -1.0));
         for (i, (kp, j)) in optional.iter().enumerate() {
             let left = matches!(kp, Keypoint::LeftElbow | Keypoint::LeftHand);
             let p = if left {
@@ -686,11 +926,12 @@ pub fn to_keypoints(bvh: &Bvh, cfg: &BvhImportConfig, path: &Path) -> Result<Key
             tracks[5 + i].pos.push(p);
         }
     }
-    Ok(KeypointTrajectory {
+    let traj = KeypointTrajectory {
         fps: 1.0 / bvh.frame_time_s,
         tracks,
     }
-    .resample(cfg.fps))
+    .resample(cfg.fps);
+    Ok((skeleton, traj))
 }
 
 /// Reads a BVH file into H1 keypoints in one call.

@@ -60,6 +60,31 @@ pub struct RetargetReport {
     pub max_foot_penetration_m: f64,
     /// Max position error per keypoint (name, m).
     pub max_error_by_keypoint: Vec<(String, f64)>,
+    /// Per frame: the largest keypoint error (m) and which keypoint it is.
+    pub frame_errors: Vec<(f64, String)>,
+}
+
+impl RetargetReport {
+    /// The `n` frames with the largest error, worst first: (frame, error m, keypoint).
+    pub fn worst_frames(&self, n: usize) -> Vec<(usize, f64, String)> {
+        let mut v: Vec<(usize, f64, String)> = self
+            .frame_errors
+            .iter()
+            .enumerate()
+            .map(|(i, (e, k))| (i, *e, k.clone()))
+            .collect();
+        v.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        v.truncate(n);
+        v
+    }
+
+    /// Frames whose largest keypoint error exceeds `limit_m`.
+    pub fn frames_over(&self, limit_m: f64) -> usize {
+        self.frame_errors
+            .iter()
+            .filter(|(e, _)| *e > limit_m)
+            .count()
+    }
 }
 
 pub struct Retargeter {
@@ -308,6 +333,7 @@ impl Retargeter {
         }
         let (mut root_pos, mut root_quat, mut joint_pos) = (vec![], vec![], vec![]);
         let (mut err_sum, mut err_max, mut err_count, mut pen_max) = (0.0, 0.0f64, 0usize, 0.0f64);
+        let mut frame_errors = Vec::with_capacity(n);
         let mut by_kp: Vec<(String, f64)> = traj
             .tracks
             .iter()
@@ -354,6 +380,7 @@ impl Retargeter {
                 }
                 self.solve(&targets, self.cfg.max_iterations);
             }
+            let mut worst = (0.0f64, String::new());
             for (ti, t) in targets.iter().enumerate() {
                 let p = world_point(&self.data, t.body, &t.local);
                 let tr = traj.track(t.keypoint).unwrap();
@@ -366,7 +393,11 @@ impl Retargeter {
                 err_max = err_max.max(e);
                 by_kp[ti].1 = by_kp[ti].1.max(e);
                 err_count += 1;
+                if e > worst.0 {
+                    worst = (e, t.keypoint.name().to_string());
+                }
             }
+            frame_errors.push(worst);
             for b in [self.layout.left_foot_body, self.layout.right_foot_body] {
                 pen_max = pen_max.max(-self.lowest_foot_point(b));
             }
@@ -381,6 +412,7 @@ impl Retargeter {
             max_keypoint_error_m: err_max,
             max_foot_penetration_m: pen_max.max(0.0),
             max_error_by_keypoint: by_kp,
+            frame_errors,
         };
         let clip = Clip::new(
             name,

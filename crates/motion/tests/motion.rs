@@ -342,9 +342,13 @@ fn malformed_bvh_gives_line_and_expectation() {
             "wanted {line} {what}, got: {e}"
         );
     }
-    // A skeleton without the mapped joints names the field to fix.
+    // A named skeleton without the mapped joints names the field to fix.
     let b = Bvh::parse(&good.replace("LeftFoot", "LFoot"), Path::new("x.bvh")).unwrap();
-    let e = bvh::to_keypoints(&b, &BvhImportConfig::default(), Path::new("x.bvh"))
+    let cmu = BvhImportConfig {
+        skeleton: "cmu".into(),
+        ..BvhImportConfig::default()
+    };
+    let e = bvh::to_keypoints(&b, &cmu, Path::new("x.bvh"))
         .unwrap_err()
         .to_string();
     assert!(
