@@ -12,7 +12,7 @@ pub enum MotionsCommand {
     /// Synthesize and retarget the reference clips (forward, backward, sideways, turns,
     /// circles, figure-8, standing) into DIR as .npz.
     Synth(SynthArgs),
-    /// Retarget a BVH mocap file (CMU or LAFAN1 skeleton) to an H1 clip.
+    /// Retarget a BVH mocap file (CMU, LAFAN1, Mixamo naming, detected) to an H1 clip.
     Retarget(RetargetArgs),
     /// Summarize a clip file.
     Inspect(InspectArgs),
