@@ -110,6 +110,9 @@ pub struct AmpConfig {
     pub head_weight_decay: f64,
     /// Reference clips (`.npz`); default: the shipped set in `models/motions`.
     pub motions_dir: Option<PathBuf>,
+    /// More clip files added to that set, e.g. real mocap from `drdp motions retarget`
+    /// (`models/mocap/clips/*.npz`); `clip_weights` names them by their clip name.
+    pub extra_clips: Vec<PathBuf>,
     /// Per-clip sampling weights by clip name, for style transitions and reference-state
     /// init (default: equal; clips not named get 1).
     pub clip_weights: Option<std::collections::BTreeMap<String, f64>>,
@@ -143,6 +146,7 @@ impl Default for AmpConfig {
             trunk_weight_decay: 1e-3,
             head_weight_decay: 1e-1,
             motions_dir: None,
+            extra_clips: Vec::new(),
             clip_weights: None,
             disc_batch: 0,
             normalizer: "expert".into(),

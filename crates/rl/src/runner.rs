@@ -101,8 +101,8 @@ pub struct Runner {
     obs_mirror: Option<drdp_sim::mirror::SignedPermutation>,
 }
 
-/// The reference clips of `amp` (`motions_dir`, else the shipped set) with its clip weights
-/// (clips it does not name get 1).
+/// The reference clips of `amp` (`motions_dir`, else the shipped set, plus `extra_clips`) with
+/// its clip weights (clips it does not name get 1).
 pub fn motion_library(
     amp: &AmpConfig,
     assets: &Path,
@@ -111,7 +111,18 @@ pub fn motion_library(
         .motions_dir
         .clone()
         .unwrap_or_else(drdp_motion::default_clips_dir);
-    let clips = drdp_motion::load_clip_dir(&dir)?;
+    let mut clips = drdp_motion::load_clip_dir(&dir)?;
+    for p in &amp.extra_clips {
+        let c = drdp_motion::Clip::load(p)?;
+        if clips.iter().any(|k| k.name == c.name) {
+            return Err(drdp_motion::MotionError::Invalid(format!(
+                "amp.extra_clips: {}: a clip named `{}` is already in the reference set; rename one",
+                p.display(),
+                c.name
+            )));
+        }
+        clips.push(c);
+    }
     let weights = amp.clip_weights.as_ref().map(|w| {
         clips
             .iter()

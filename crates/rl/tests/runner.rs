@@ -180,3 +180,25 @@ fn every_shipped_expert_config_parses() {
     }
     assert!(n >= 5, "found {n} expert configs");
 }
+
+#[test]
+fn extra_clips_join_the_reference_set_under_their_names() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/mocap/clips");
+    let mut c = ExpertConfig::default();
+    c.amp.extra_clips = vec![root.join("cmu_02_01_walk.npz")];
+    c.amp.clip_weights = Some([("cmu_02_01_walk".to_string(), 3.0)].into_iter().collect());
+    let lib = drdp_rl::runner::motion_library(&c.amp, &default_assets_dir()).unwrap();
+    let names: Vec<&str> = lib.clips().iter().map(|k| k.name.as_str()).collect();
+    assert_eq!(names.len(), 11, "{names:?}");
+    assert!(names.contains(&"cmu_02_01_walk") && names.contains(&"walk_forward"));
+    // The same clip twice is refused, naming the key and the clip.
+    c.amp.extra_clips.push(root.join("cmu_02_01_walk.npz"));
+    let e = drdp_rl::runner::motion_library(&c.amp, &default_assets_dir())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("amp.extra_clips") && e.contains("cmu_02_01_walk"),
+        "{e}"
+    );
+}
