@@ -12,9 +12,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
+mod common;
+use common::{root, run_ok, tiny_preset};
 
 fn have(tool: &str) -> bool {
     Command::new("sh")
@@ -41,33 +40,6 @@ fn sha256(p: &Path) -> String {
         .next()
         .unwrap_or("")
         .to_string()
-}
-
-/// The preset: 2 setups × 1 size × 1 seed on the flat target; a training long enough (1500
-/// steps, a few seconds) to be cancelled mid-run.
-fn tiny_preset(dir: &Path) -> PathBuf {
-    std::fs::write(
-        dir.join("dp.toml"),
-        "batch = 16\nsteps = 1500\nwarmup_steps = 5\nlearning_rate = 1e-3\ndiffusion_steps = 10\n\
-         [model]\nd_model = 32\nheads = 2\nlayers = 1\nff_dim = 64\n",
-    )
-    .unwrap();
-    let p = dir.join("study.toml");
-    std::fs::write(
-        &p,
-        format!(
-            "name = \"tiny\"\nexpert = \"{}\"\nsetups = [\"none\", \"all\"]\nsizes = [\"600\"]\n\
-             seeds = [1]\ntargets = [\"flat\"]\n\
-             [collect]\nenvs = 8\nthreads = 1\ntransitions_per_file = 200\n\
-             [dp]\nconfig = \"dp.toml\"\nthreads = 1\n\
-             [eval]\nenvs = 2\nddim_steps = 2\nthreads = 1\n\
-             [slurm]\ncpus_per_task = 1\nmem = \"1G\"\ncollect_time = \"00:10:00\"\n\
-             train_time = \"00:10:00\"\neval_time = \"00:10:00\"\ntrain_gpus = 0\n",
-            root().join("models/expert-h1-wip").display()
-        ),
-    )
-    .unwrap();
-    p
 }
 
 /// Waits until none of the jobs `submit.sh` recorded is queued or running.
@@ -131,7 +103,13 @@ fn the_study_on_slurm_equals_the_local_run_and_survives_a_cancelled_task() {
     let d = std::env::temp_dir().join(format!("drdp-slurm-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    let preset = tiny_preset(&d);
+    // A training long enough (1500 steps, a few seconds) to be cancelled mid-run.
+    let preset = tiny_preset(
+        &d,
+        1500,
+        "[slurm]\ncpus_per_task = 1\nmem = \"1G\"\ncollect_time = \"00:10:00\"\n\
+         train_time = \"00:10:00\"\neval_time = \"00:10:00\"\ntrain_gpus = 0\n",
+    );
 
     // The cluster, on ports of its own.
     let cl = d.join("cluster");
@@ -154,17 +132,12 @@ fn the_study_on_slurm_equals_the_local_run_and_survives_a_cancelled_task() {
 
     // The local run: the reference.
     let local = d.join("local");
-    let st = Command::new(exe)
-        .args(["study", "--json", "--preset"])
-        .arg(&preset)
-        .arg("--out")
-        .arg(&local)
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
+    run_ok(
+        Command::new(exe)
+            .args(["study", "--json", "--preset"])
+            .arg(&preset)
+            .arg("--out")
+            .arg(&local),
     );
     let want = sha256(&local.join("results.csv"));
     eprintln!("local run: results.csv sha256 {want}");
@@ -172,19 +145,14 @@ fn the_study_on_slurm_equals_the_local_run_and_survives_a_cancelled_task() {
     // A: straight through.
     let (a, sa) = (d.join("a"), d.join("slurm-a"));
     let gen = |out: &Path, scripts: &Path| {
-        let st = Command::new(exe)
-            .args(["study", "--preset"])
-            .arg(&preset)
-            .arg("--out")
-            .arg(out)
-            .arg("--slurm")
-            .arg(scripts)
-            .output()
-            .unwrap();
-        assert!(
-            st.status.success(),
-            "{}",
-            String::from_utf8_lossy(&st.stderr)
+        run_ok(
+            Command::new(exe)
+                .args(["study", "--preset"])
+                .arg(&preset)
+                .arg("--out")
+                .arg(out)
+                .arg("--slurm")
+                .arg(scripts),
         );
         for kind in ["collect", "train", "eval", "merge"] {
             let f = scripts.join(format!("{kind}.sbatch"));
@@ -195,10 +163,17 @@ fn the_study_on_slurm_equals_the_local_run_and_survives_a_cancelled_task() {
             assert!(ok, "{kind}.sbatch: {text}");
         }
     };
+    let submit = |scripts: &Path, what: &str| {
+        let (ok, text) = sh(
+            &conf,
+            &format!("bash '{}'", scripts.join("submit.sh").display()),
+        );
+        assert!(ok, "submit.sh: {text}");
+        eprintln!("{what}:\n{}", text.trim());
+        text
+    };
     gen(&a, &sa);
-    let (ok, text) = sh(&conf, &format!("bash '{}'", sa.join("submit.sh").display()));
-    assert!(ok, "submit.sh: {text}");
-    eprintln!("run A submitted:\n{}", text.trim());
+    submit(&sa, "run A submitted");
     wait_idle(&conf, &sa.join("jobs.txt"), Duration::from_secs(600));
     let got = sha256(&a.join("results.csv"));
     eprintln!("run A: results.csv sha256 {got}");
@@ -207,9 +182,7 @@ fn the_study_on_slurm_equals_the_local_run_and_survives_a_cancelled_task() {
     // B: one training task cancelled mid-run, then resubmitted.
     let (b, sb) = (d.join("b"), d.join("slurm-b"));
     gen(&b, &sb);
-    let (ok, text) = sh(&conf, &format!("bash '{}'", sb.join("submit.sh").display()));
-    assert!(ok, "submit.sh: {text}");
-    eprintln!("run B submitted:\n{}", text.trim());
+    submit(&sb, "run B submitted");
     let t0 = Instant::now();
     let task = loop {
         let (_, r) = sh(&conf, "squeue -h -t R -n drdp-tiny-train -o %i");
@@ -251,9 +224,7 @@ fn the_study_on_slurm_equals_the_local_run_and_survives_a_cancelled_task() {
         .expect("a training checkpointed on SIGTERM");
     assert!(train_log.contains("checkpoint saved"), "{train_log}");
 
-    let (ok, text) = sh(&conf, &format!("bash '{}'", sb.join("submit.sh").display()));
-    assert!(ok, "resubmitting: {text}");
-    eprintln!("run B resubmitted:\n{}", text.trim());
+    let text = submit(&sb, "run B resubmitted");
     assert!(text.contains("collect: nothing missing"), "{text}");
     wait_idle(&conf, &sb.join("jobs.txt"), Duration::from_secs(600));
     let got = sha256(&b.join("results.csv"));

@@ -1,35 +1,11 @@
 //! `drdp study` killed (the whole process group, SIGKILL) at several points and rerun gives the
 //! same results table as an uninterrupted run: every stage is idempotent and atomic.
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn tiny_preset(dir: &Path) -> PathBuf {
-    std::fs::write(
-        dir.join("dp.toml"),
-        "batch = 16\nsteps = 40\nwarmup_steps = 5\nlearning_rate = 1e-3\ndiffusion_steps = 10\n\
-         [model]\nd_model = 32\nheads = 2\nlayers = 1\nff_dim = 64\n",
-    )
-    .unwrap();
-    let p = dir.join("study.toml");
-    std::fs::write(
-        &p,
-        format!(
-            "name = \"tiny\"\nexpert = \"{}\"\nsetups = [\"none\", \"all\"]\nsizes = [\"600\"]\n\
-             seeds = [1]\ntargets = [\"flat\"]\n\
-             [collect]\nenvs = 8\nthreads = 1\ntransitions_per_file = 200\n\
-             [dp]\nconfig = \"dp.toml\"\nthreads = 1\n\
-             [eval]\nenvs = 2\nddim_steps = 2\nthreads = 1\n",
-            root().join("models/expert-h1-wip").display()
-        ),
-    )
-    .unwrap();
-    p
-}
+mod common;
+use common::tiny_preset;
 
 fn study(preset: &Path, out: &Path) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_drdp"));
@@ -48,7 +24,7 @@ fn killed_three_times_the_study_finishes_with_the_uninterrupted_results() {
     let d = std::env::temp_dir().join(format!("drdp-study-kill-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    let preset = tiny_preset(&d);
+    let preset = tiny_preset(&d, 40, "");
 
     let a = d.join("a");
     assert!(study(&preset, &a).status().unwrap().success());
