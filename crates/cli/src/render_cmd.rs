@@ -18,7 +18,9 @@ use std::time::Instant;
 
 #[derive(Args)]
 pub struct RenderArgs {
-    /// expert:DIR, dp:DIR or zero; repeat for side-by-side panels.
+    /// expert:DIR, dp:DIR, zero, or clip:NAME (a reference clip played kinematically: a name
+    /// in models/motions, e.g. clip:walk_forward, or an .npz path); repeat for side-by-side
+    /// panels.
     #[arg(long, required = true)]
     policy: Vec<String>,
     #[arg(long, default_value = "flat")]
@@ -79,6 +81,7 @@ pub(crate) fn load_policy(
                     .with_context(|| format!("--policy {spec}"))?,
             ),
         ),
+        "clip" => bail!("--policy {spec}: a reference clip is shown by `drdp render` only"),
         other => bail!("--policy {spec}: unknown kind `{other}`; use expert:DIR, dp:DIR or zero"),
     })
 }
@@ -106,10 +109,33 @@ pub fn find_ffmpeg() -> Result<PathBuf> {
     bail!("no ffmpeg found: run `make deps` (fetches a static ffmpeg into .deps/ffmpeg), install Debian's ffmpeg, or set DRDP_FFMPEG")
 }
 
+/// What moves a panel's robot: a policy in closed loop, or a reference clip's frames.
+enum Driver {
+    Policy(Box<dyn BatchPolicy>),
+    Clip(drdp_motion::Clip),
+}
+
+/// `clip:NAME`: models/motions/NAME.npz, or NAME as a path.
+fn load_clip(spec: &str) -> Result<Option<drdp_motion::Clip>> {
+    let Some(name) = spec.strip_prefix("clip:") else {
+        return Ok(None);
+    };
+    let shipped = drdp_motion::default_clips_dir().join(format!("{name}.npz"));
+    let path = if shipped.is_file() {
+        shipped
+    } else {
+        PathBuf::from(name)
+    };
+    let clip = drdp_motion::Clip::load(&path).with_context(|| {
+        format!("--policy {spec}: no clip `{name}` in models/motions and no such .npz file")
+    })?;
+    Ok(Some(clip))
+}
+
 struct Panel {
     name: String,
     env: H1Env,
-    policy: Box<dyn BatchPolicy>,
+    driver: Driver,
     view: View,
     fell_at: Option<f64>,
     kick_shown: Option<(u32, [f64; 2])>,
@@ -191,14 +217,20 @@ pub fn run(a: RenderArgs) -> Result<()> {
     tch::set_num_threads(1);
     let mut panels = Vec::new();
     for spec in &a.policy {
-        let (name, mut policy) = load_policy(spec, a.ddim_steps, a.seed)?;
-        policy.reset_env(0);
+        let (name, driver) = match load_clip(spec)? {
+            Some(clip) => (format!("clip {}", clip.name), Driver::Clip(clip)),
+            None => {
+                let (name, mut policy) = load_policy(spec, a.ddim_steps, a.seed)?;
+                policy.reset_env(0);
+                (name, Driver::Policy(policy))
+            }
+        };
         let env = H1Env::new(shared.clone(), a.seed, 0);
         let view = View::new(&shared, &env, &assets, opts)?;
         panels.push(Panel {
             name,
             env,
-            policy,
+            driver,
             view,
             fell_at: None,
             kick_shown: None,
@@ -264,8 +296,21 @@ pub fn run(a: RenderArgs) -> Result<()> {
             if p.fell_at.is_some() {
                 continue;
             }
+            let policy = match &mut p.driver {
+                Driver::Policy(policy) => policy,
+                Driver::Clip(clip) => {
+                    // The clip's frame at this time, looped; kinematics only, no physics.
+                    let n = clip.frames();
+                    let f = (((step + 1) as f64 * dt * clip.fps).round() as usize) % n;
+                    let q = p.env.data_mut().qpos_mut();
+                    q[..3].copy_from_slice(&clip.root_pos[f]);
+                    q[3..7].copy_from_slice(&clip.root_quat[f]);
+                    q[7..7 + clip.joint_pos[f].len()].copy_from_slice(&clip.joint_pos[f]);
+                    continue;
+                }
+            };
             p.env.write_observations(&mut obs, &mut priv_obs);
-            p.policy.act(&obs, &priv_obs, &mut act);
+            policy.act(&obs, &priv_obs, &mut act);
             let r = p.env.step(&act);
             if r.terminated {
                 p.fell_at = Some((step + 1) as f64 * dt);
@@ -293,15 +338,26 @@ pub fn run(a: RenderArgs) -> Result<()> {
             let mut lines = vec![
                 (p.name.clone(), WHITE),
                 (format!("t {:.1} s", (step + 1) as f64 * dt), WHITE),
-                (
-                    format!("command vx {:+.2} vy {:+.2} yaw {:+.2}", c[0], c[1], c[2]),
-                    RGBColor(140, 190, 255),
-                ),
-                (
-                    format!("measured vx {:+.2} vy {:+.2} m/s", lin[0], lin[1]),
-                    RGBColor(140, 240, 150),
-                ),
             ];
+            match &p.driver {
+                Driver::Clip(clip) => lines.push((
+                    format!(
+                        "reference motion, mean speed {:.2} m/s",
+                        clip.mean_root_speed()
+                    ),
+                    RGBColor(140, 190, 255),
+                )),
+                Driver::Policy(_) => {
+                    lines.push((
+                        format!("command vx {:+.2} vy {:+.2} yaw {:+.2}", c[0], c[1], c[2]),
+                        RGBColor(140, 190, 255),
+                    ));
+                    lines.push((
+                        format!("measured vx {:+.2} vy {:+.2} m/s", lin[0], lin[1]),
+                        RGBColor(140, 240, 150),
+                    ));
+                }
+            }
             if let Some(t) = p.fell_at {
                 lines.push((format!("FELL at {t:.2} s"), RGBColor(255, 80, 80)));
             }

@@ -56,3 +56,53 @@ fn renders_a_one_second_clip() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn a_reference_clip_plays_beside_a_policy() {
+    let d = std::env::temp_dir().join(format!("drdp-render-clip-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let out = d.join("cmp.mp4");
+    let r = Command::new(env!("CARGO_BIN_EXE_drdp"))
+        .args([
+            "render",
+            "--policy",
+            "zero",
+            "--policy",
+            "clip:walk_forward",
+        ])
+        .args([
+            "--seconds",
+            "1",
+            "--width",
+            "160",
+            "--height",
+            "120",
+            "--json",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(j["width"], 320);
+    assert_eq!(j["policies"][1]["name"], "clip walk_forward");
+    assert!(j["policies"][1]["fell_at_s"].is_null());
+    // An unknown clip is one clear error.
+    let bad = Command::new(env!("CARGO_BIN_EXE_drdp"))
+        .args([
+            "render",
+            "--policy",
+            "clip:no_such_clip",
+            "--seconds",
+            "1",
+            "--out",
+        ])
+        .arg(d.join("bad.mp4"))
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    let e = String::from_utf8_lossy(&bad.stderr);
+    assert!(e.contains("no clip `no_such_clip`"), "{e}");
+    let _ = std::fs::remove_dir_all(&d);
+}
