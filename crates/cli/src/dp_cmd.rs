@@ -155,6 +155,18 @@ pub fn run(cmd: DpCommand) -> Result<()> {
     }
 }
 
+/// The metrics so far on disk, then the EMA policy and the resumable trainer state.
+fn checkpoint(
+    trainer: &drdp_diffusion::trainer::Trainer,
+    metrics: &std::fs::File,
+    out: &std::path::Path,
+) -> Result<()> {
+    metrics.sync_data()?;
+    drdp_diffusion::policy::save_checkpoint(trainer, out)?;
+    trainer.save_state(out)?;
+    Ok(())
+}
+
 fn train(a: TrainArgs) -> Result<()> {
     use drdp_diffusion::trainer::{TrainConfig, Trainer};
     anyhow::ensure!(
@@ -287,9 +299,7 @@ fn train(a: TrainArgs) -> Result<()> {
     for step in first..=cfg.steps {
         if crate::signals::terminated() {
             // Preempted or out of time: keep every step done so far, then stop.
-            metrics.sync_data()?;
-            drdp_diffusion::policy::save_checkpoint(&trainer, &a.out)?;
-            trainer.save_state(&a.out)?;
+            checkpoint(&trainer, &metrics, &a.out)?;
             bar.abandon();
             anyhow::bail!(
                 "stopped by SIGTERM after step {}; checkpoint saved in {} (rerun with --resume to continue)",
@@ -315,9 +325,7 @@ fn train(a: TrainArgs) -> Result<()> {
         bar.set_message(format!("loss {loss:.4}"));
         let evaluate = a.eval_every > 0 && step % a.eval_every == 0;
         if step % a.checkpoint_every == 0 || step == cfg.steps || evaluate {
-            metrics.sync_data()?;
-            drdp_diffusion::policy::save_checkpoint(&trainer, &a.out)?;
-            trainer.save_state(&a.out)?;
+            checkpoint(&trainer, &metrics, &a.out)?;
         }
         if evaluate {
             let target = drdp_eval::Target::parse(&a.eval_target)?;

@@ -119,13 +119,7 @@ fn print_status(dir: &Path, json: bool) -> Result<()> {
     let study = Study::load(dir)?;
     let states = study.stage_states();
     let kinds = ["collect", "train", "eval"];
-    let all = [
-        StageState::Done,
-        StageState::Running,
-        StageState::Failed,
-        StageState::Interrupted,
-        StageState::Missing,
-    ];
+    let all = StageState::ALL;
     let count = |kind: &str, s: StageState| {
         states
             .iter()
@@ -139,16 +133,7 @@ fn print_status(dir: &Path, json: bool) -> Result<()> {
             .map(|k| {
                 let m: serde_json::Map<String, serde_json::Value> = all
                     .iter()
-                    .map(|s| {
-                        (
-                            serde_json::to_value(s)
-                                .unwrap()
-                                .as_str()
-                                .unwrap()
-                                .to_string(),
-                            count(k, *s).into(),
-                        )
-                    })
+                    .map(|s| (s.name().to_string(), count(k, *s).into()))
                     .collect();
                 (k.to_string(), m.into())
             })
@@ -194,7 +179,7 @@ fn print_status(dir: &Path, json: bool) -> Result<()> {
                         .map(|st| format!(": {st}; log {}", m.log.clone().unwrap_or_default()))
                 })
                 .unwrap_or_default();
-            let state = format!("{s:?}").to_lowercase();
+            let state = s.name();
             println!("  {state} {}{on}{why}", study.grid.label(*st));
         }
         if complete {
@@ -246,15 +231,9 @@ pub fn run_study(a: StudyArgs) -> Result<()> {
         Some(kind) => {
             // By grid index (as cells.tsv and the Slurm arrays number them), not by position
             // in the run order.
-            let all: Vec<Stage> = match kind {
-                "collect" => (0..g.datasets.len()).map(Stage::Collect).collect(),
-                "train" => (0..g.trains.len()).map(Stage::Train).collect(),
-                "eval" => (0..g.evals.len()).map(Stage::Eval).collect(),
-                _ => Vec::new(),
-            };
-            if all.is_empty() {
+            let Some(all) = g.stages_of(kind).filter(|v| !v.is_empty()) else {
                 bail!("--stage {kind}: choose collect, train, eval or merge");
-            }
+            };
             match a.index {
                 Some(i) if i < all.len() => vec![all[i]],
                 Some(i) => bail!(

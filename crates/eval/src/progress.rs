@@ -6,7 +6,7 @@
 //! Markers live in `STUDY/state/<kind>-<index>.{running,failed}` (JSON): host, pid, Slurm job,
 //! start time; a failed one adds the exit status and the log. They are bookkeeping only: what
 //! counts as done is always the stage's own output (`Study::is_done`).
-use crate::study::{Stage, Study, StudyError};
+use crate::study::{Grid, Stage, Study, StudyError};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -32,6 +32,27 @@ pub enum StageState {
     Failed,
     Interrupted,
     Missing,
+}
+
+impl StageState {
+    pub const ALL: [StageState; 5] = [
+        StageState::Done,
+        StageState::Running,
+        StageState::Failed,
+        StageState::Interrupted,
+        StageState::Missing,
+    ];
+
+    /// As `--status` prints it (and as it is serialized).
+    pub fn name(self) -> &'static str {
+        match self {
+            StageState::Done => "done",
+            StageState::Running => "running",
+            StageState::Failed => "failed",
+            StageState::Interrupted => "interrupted",
+            StageState::Missing => "missing",
+        }
+    }
 }
 
 /// This machine's name (markers from other machines cannot be checked for a live process).
@@ -63,12 +84,8 @@ fn pid_alive(pid: u32) -> bool {
 
 impl Study {
     fn marker_path(&self, st: Stage, ext: &str) -> PathBuf {
-        let (kind, i) = match st {
-            Stage::Collect(i) => ("collect", i),
-            Stage::Train(i) => ("train", i),
-            Stage::Eval(i) => ("eval", i),
-        };
-        self.dir.join("state").join(format!("{kind}-{i}.{ext}"))
+        let name = format!("{}-{}.{ext}", Grid::kind(st), st.index());
+        self.dir.join("state").join(name)
     }
 
     /// Records that `pid` (on this machine) started `st`; clears an earlier failure.
@@ -152,24 +169,10 @@ impl Study {
     /// Grid indices of the stages of `kind` ("collect", "train", "eval") that still have to
     /// run, as Slurm's `--array` takes them ("0-3,7"); empty when none.
     pub fn missing_indices(&self, kind: &str) -> Result<String, StudyError> {
-        let g = &self.grid;
-        let all: Vec<Stage> = match kind {
-            "collect" => (0..g.datasets.len()).map(Stage::Collect).collect(),
-            "train" => (0..g.trains.len()).map(Stage::Train).collect(),
-            "eval" => (0..g.evals.len()).map(Stage::Eval).collect(),
-            _ => {
-                return Err(StudyError(format!(
-                    "--missing {kind}: choose collect, train or eval"
-                )))
-            }
-        };
-        let idx: Vec<usize> = self
-            .needed(&all)
-            .into_iter()
-            .map(|s| match s {
-                Stage::Collect(i) | Stage::Train(i) | Stage::Eval(i) => i,
-            })
-            .collect();
+        let all = self.grid.stages_of(kind).ok_or_else(|| {
+            StudyError(format!("--missing {kind}: choose collect, train or eval"))
+        })?;
+        let idx: Vec<usize> = self.needed(&all).into_iter().map(Stage::index).collect();
         Ok(ranges(&idx))
     }
 }

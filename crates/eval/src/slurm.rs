@@ -4,7 +4,7 @@
 //! the results table. Every task runs `drdp study --stage KIND --index I`, which skips a
 //! finished stage; `submit.sh` submits each array over its unfinished stages only, so
 //! resubmitting after a failure or preemption redoes only what is missing.
-use crate::study::{Stage, Study, StudyError};
+use crate::study::{Grid, Study, StudyError};
 use std::path::{Path, PathBuf};
 
 /// The files written, in submission order (`submit.sh` last).
@@ -31,14 +31,9 @@ pub fn write_slurm(
         .map_err(|e| StudyError(format!("{}: cannot create: {e}", logs.display())))?;
     let mut cells = String::from("stage\tindex\tcell\n");
     for st in g.stages() {
-        let (kind, i) = match st {
-            Stage::Collect(i) => ("collect", i),
-            Stage::Train(i) => ("train", i),
-            Stage::Eval(i) => ("eval", i),
-        };
         let label = g.label(st);
         let id = label.split_once(' ').map(|x| x.1).unwrap_or(&label);
-        cells += &format!("{kind}\t{i}\t{id}\n");
+        cells += &format!("{}\t{}\t{id}\n", Grid::kind(st), st.index());
     }
     let mut files = Vec::new();
     let cells_path = dir.join("cells.tsv");

@@ -298,6 +298,15 @@ pub enum Stage {
     Eval(usize),
 }
 
+impl Stage {
+    /// Its index in its kind's list (the Slurm array index).
+    pub fn index(self) -> usize {
+        match self {
+            Stage::Collect(i) | Stage::Train(i) | Stage::Eval(i) => i,
+        }
+    }
+}
+
 /// The expanded grid: datasets (setup × size), policies (dataset × seed) and evaluations
 /// (policy × target, plus the expert on every target), in a fixed order.
 #[derive(Debug, Clone, PartialEq)]
@@ -392,6 +401,17 @@ impl Grid {
             Stage::Train(_) => "train",
             Stage::Eval(_) => "eval",
         }
+    }
+
+    /// Every stage of a kind ("collect", "train", "eval"), by grid index; `None` for another
+    /// name.
+    pub fn stages_of(&self, kind: &str) -> Option<Vec<Stage>> {
+        Some(match kind {
+            "collect" => (0..self.datasets.len()).map(Stage::Collect).collect(),
+            "train" => (0..self.trains.len()).map(Stage::Train).collect(),
+            "eval" => (0..self.evals.len()).map(Stage::Eval).collect(),
+            _ => return None,
+        })
     }
 
     /// The stage that must be finished before `s` can start.

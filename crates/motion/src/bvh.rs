@@ -433,17 +433,9 @@ impl JointMap {
     }
     /// The legs only, in the LeftUpLeg scheme.
     pub fn generic() -> JointMap {
-        JointMap {
-            left_toe: None,
-            right_toe: None,
-            left_shoulder: None,
-            right_shoulder: None,
-            left_elbow: None,
-            right_elbow: None,
-            left_hand: None,
-            right_hand: None,
-            ..Self::named("", "")
-        }
+        let mut m = Self::named("", "");
+        m.optional_mut().into_iter().for_each(|o| *o = None);
+        m
     }
     /// CMU ASF bone names: a BVH joint sits at its bone's start (lfemur at the hip).
     pub fn cmu_asf() -> JointMap {
@@ -501,23 +493,52 @@ impl JointMap {
         }
     }
     fn named(ltoe: &str, rtoe: &str) -> JointMap {
-        let s = |v: &str| v.to_string();
-        JointMap {
-            left_hip: s("LeftUpLeg"),
-            right_hip: s("RightUpLeg"),
-            left_knee: s("LeftLeg"),
-            right_knee: s("RightLeg"),
-            left_foot: s("LeftFoot"),
-            right_foot: s("RightFoot"),
-            left_toe: Some(s(ltoe)),
-            right_toe: Some(s(rtoe)),
-            left_shoulder: Some(s("LeftArm")),
-            right_shoulder: Some(s("RightArm")),
-            left_elbow: Some(s("LeftForeArm")),
-            right_elbow: Some(s("RightForeArm")),
-            left_hand: Some(s("LeftHand")),
-            right_hand: Some(s("RightHand")),
-        }
+        Self::from_names(
+            [
+                "LeftUpLeg",
+                "RightUpLeg",
+                "LeftLeg",
+                "RightLeg",
+                "LeftFoot",
+                "RightFoot",
+                ltoe,
+                rtoe,
+            ],
+            [
+                "LeftArm",
+                "RightArm",
+                "LeftForeArm",
+                "RightForeArm",
+                "LeftHand",
+                "RightHand",
+            ],
+        )
+    }
+
+    /// The joints a skeleton must have: hips, knees, feet.
+    fn required(&self) -> [&String; 6] {
+        [
+            &self.left_hip,
+            &self.right_hip,
+            &self.left_knee,
+            &self.right_knee,
+            &self.left_foot,
+            &self.right_foot,
+        ]
+    }
+
+    /// The joints it may lack: toes, shoulders, elbows, hands.
+    fn optional_mut(&mut self) -> [&mut Option<String>; 8] {
+        [
+            &mut self.left_toe,
+            &mut self.right_toe,
+            &mut self.left_shoulder,
+            &mut self.right_shoulder,
+            &mut self.left_elbow,
+            &mut self.right_elbow,
+            &mut self.left_hand,
+            &mut self.right_hand,
+        ]
     }
 }
 
@@ -616,50 +637,26 @@ impl BvhImportConfig {
         // absent ones; a legs-only file gets the legs-only scheme); ties go to the first.
         let has = |n: &str| !n.is_empty() && bvh.find_joint(n).is_some();
         let mut best: Option<(i32, &'static str, JointMap)> = None;
-        for (name, _, map) in known_skeletons() {
-            let required = [
-                &map.left_hip,
-                &map.right_hip,
-                &map.left_knee,
-                &map.right_knee,
-                &map.left_foot,
-                &map.right_foot,
-            ];
-            if !required.iter().all(|n| has(n)) {
+        for (name, _, mut map) in known_skeletons() {
+            if !map.required().iter().all(|n| has(n)) {
                 continue;
             }
-            let optional = [
-                &map.left_toe,
-                &map.right_toe,
-                &map.left_shoulder,
-                &map.right_shoulder,
-                &map.left_elbow,
-                &map.right_elbow,
-                &map.left_hand,
-                &map.right_hand,
-            ];
-            let score: i32 = optional
+            let score: i32 = map
+                .optional_mut()
                 .iter()
-                .filter_map(|o| o.as_ref())
+                .filter_map(|o| o.as_deref())
                 .map(|n| if has(n) { 1 } else { -1 })
                 .sum();
             if best.as_ref().is_none_or(|b| score > b.0) {
                 best = Some((score, name, map));
             }
         }
-        if let Some((_, name, map)) = best {
-            let keep = |o: &Option<String>| o.clone().filter(|n| has(n));
-            let m = JointMap {
-                left_toe: keep(&map.left_toe),
-                right_toe: keep(&map.right_toe),
-                left_shoulder: keep(&map.left_shoulder),
-                right_shoulder: keep(&map.right_shoulder),
-                left_elbow: keep(&map.left_elbow),
-                right_elbow: keep(&map.right_elbow),
-                left_hand: keep(&map.left_hand),
-                right_hand: keep(&map.right_hand),
-                ..map
-            };
+        if let Some((_, name, mut m)) = best {
+            for o in m.optional_mut() {
+                if !o.as_deref().is_some_and(has) {
+                    *o = None;
+                }
+            }
             // Mixamo and cgspeed share names; say which one by the prefix.
             let name = if name == "cmu" && bvh.joints.iter().any(|j| j.name.contains(':')) {
                 "mixamo"
