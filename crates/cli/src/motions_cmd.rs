@@ -94,7 +94,8 @@ fn synth(a: SynthArgs) -> Result<()> {
             "mean_keypoint_error_m": report.mean_keypoint_error_m,
             "max_keypoint_error_m": report.max_keypoint_error_m,
             "max_foot_penetration_m": report.max_foot_penetration_m,
-            "mean_root_speed_mps": clip.mean_root_speed(),
+            "mean_root_speed_mps": clip.mean_root_speed(), "mean_yaw_rate_radps": clip.mean_yaw_rate(),
+        "cadence_steps_per_min": clip.cadence_steps_per_min(),
         }));
         if !a.json {
             println!(
@@ -199,7 +200,8 @@ fn inspect(a: InspectArgs) -> Result<()> {
     let smoothness = clip.action_smoothness(control.action_scale, control.policy_dt_s(), 10.0);
     let out = json!({
         "name": clip.name, "frames": clip.frames(), "fps": clip.fps, "duration_s": clip.duration_s(),
-        "mean_root_speed_mps": clip.mean_root_speed(),
+        "mean_root_speed_mps": clip.mean_root_speed(), "mean_yaw_rate_radps": clip.mean_yaw_rate(),
+        "cadence_steps_per_min": clip.cadence_steps_per_min(),
         "root_start": first, "root_end": last, "tracking_smoothness_10s": smoothness,
         "keypoints": clip.keypoints.as_ref().map(|k| k.tracks.iter().map(|t| t.keypoint.name()).collect::<Vec<_>>()),
     });
@@ -207,12 +209,14 @@ fn inspect(a: InspectArgs) -> Result<()> {
         println!("{out}");
     } else {
         println!(
-            "{} — {} frames at {} Hz ({:.2} s), mean root speed {:.3} m/s",
+            "{} — {} frames at {} Hz ({:.2} s), mean root speed {:.3} m/s, heading rate {:+.2} rad/s, cadence {:.0} steps/min",
             clip.name,
             clip.frames(),
             clip.fps,
             clip.duration_s(),
-            clip.mean_root_speed()
+            clip.mean_root_speed(),
+            clip.mean_yaw_rate(),
+            clip.cadence_steps_per_min()
         );
         println!(
             "root from [{:.2}, {:.2}, {:.2}] to [{:.2}, {:.2}, {:.2}]",

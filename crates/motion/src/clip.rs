@@ -3,13 +3,17 @@
 //! are derived by finite differences on load. Stored as `.npz` (SPEC §7), written atomically.
 use crate::error::{MotionError, Result};
 use crate::keypoints::{Keypoint, KeypointTrajectory, Track};
-use drdp_sim::math::{quat_mul, quat_to_mat, rotate_inverse};
+use drdp_sim::math::{quat_mul, quat_to_mat, rotate_inverse, yaw};
 use drdp_sim::NUM_JOINTS;
 use ndarray::{Array1, Array2, Array3};
 use ndarray_npy::{NpzReader, NpzWriter};
 use std::fs::File;
 use std::io::Write;
 use std::path::Path;
+
+/// Half-width (rad) of the dead band on left − right hip pitch for counting steps: a walk's
+/// legs pass with ±0.3–0.6 rad between them, a standing sway stays well inside 0.1.
+const CADENCE_BAND_RAD: f64 = 0.1;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Clip {
@@ -142,6 +146,49 @@ impl Clip {
             dist += ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
         }
         dist / self.duration_s()
+    }
+
+    /// Mean heading rate (rad/s, + = left turn): the root's yaw change over the clip, unwrapped
+    /// frame to frame so a turn past ±π counts in full, divided by the duration.
+    pub fn mean_yaw_rate(&self) -> f64 {
+        if self.frames() < 2 {
+            return 0.0;
+        }
+        let mut total = 0.0;
+        for w in self.root_quat.windows(2) {
+            let d = yaw(&w[1]) - yaw(&w[0]);
+            total +=
+                (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        }
+        total / self.duration_s()
+    }
+
+    /// Steps per minute, counted where the legs pass each other: the left minus right hip
+    /// pitch changes sign, with a hysteresis of ±`CADENCE_BAND_RAD` so a standing clip's
+    /// sway counts no steps. Each sign change is one step (one foot placed).
+    pub fn cadence_steps_per_min(&self) -> f64 {
+        const LEFT_HIP_PITCH: usize = 2;
+        const RIGHT_HIP_PITCH: usize = 7;
+        if self.frames() < 2 {
+            return 0.0;
+        }
+        let mut side = 0i8;
+        let mut steps = 0usize;
+        for q in &self.joint_pos {
+            let d = q[LEFT_HIP_PITCH] - q[RIGHT_HIP_PITCH];
+            let now = if d > CADENCE_BAND_RAD {
+                1
+            } else if d < -CADENCE_BAND_RAD {
+                -1
+            } else {
+                side
+            };
+            if side != 0 && now != side {
+                steps += 1;
+            }
+            side = now;
+        }
+        steps as f64 / self.duration_s() * 60.0
     }
 
     /// Joint positions at time `t` (s), linearly interpolated and held at the ends.
@@ -430,6 +477,46 @@ mod tests {
             assert!((clip.joint_vel[i][7] - 0.1).abs() < 1e-9);
         }
         assert!((clip.mean_root_speed() - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn yaw_rate_through_a_full_turn_and_cadence_of_a_leg_swing() {
+        // 6 s turning at 1.2 rad/s: 7.2 rad of heading, past ±π twice, counted in full.
+        // The legs swing in antiphase at 1 Hz, ±0.4 rad: two passes per cycle = 120 steps/min;
+        // a 0.05 rad sway (inside the dead band) counts none.
+        let (fps, n) = (50.0, 301);
+        let pi2 = 2.0 * std::f64::consts::PI;
+        let legs = |amp: f64| -> Vec<[f64; NUM_JOINTS]> {
+            (0..n)
+                .map(|i| {
+                    let s = amp * (pi2 * i as f64 / fps).sin();
+                    let mut q = [0.0; NUM_JOINTS];
+                    (q[2], q[7]) = (s, -s);
+                    q
+                })
+                .collect()
+        };
+        let turning = |amp| {
+            Clip::new(
+                "t",
+                fps,
+                vec![[0.0, 0.0, 1.0]; n],
+                (0..n)
+                    .map(|i| quat_from_yaw(1.2 * i as f64 / fps))
+                    .collect(),
+                legs(amp),
+                None,
+            )
+        };
+        let walk = turning(0.4);
+        assert!(
+            (walk.mean_yaw_rate() - 1.2).abs() < 1e-9,
+            "{}",
+            walk.mean_yaw_rate()
+        );
+        let cadence = walk.cadence_steps_per_min();
+        assert!((cadence - 120.0).abs() < 10.0 + 1e-9, "{cadence}");
+        assert_eq!(turning(0.05).cadence_steps_per_min(), 0.0);
     }
 
     #[test]

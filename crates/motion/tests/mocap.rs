@@ -27,6 +27,10 @@ const CLIPS: &[(&str, &str, f64, f64, f64)] = &[
     ),
     // Walking over uneven ground onto a flat floor: steps up and down the floor cannot show.
     ("cmu_03_01_uneven.bvh", "cmu-asf", 0.03, 0.05, 0.16),
+    // Walking a 330° left turn (playground, flat ground): heading wraps past ±π.
+    ("cmu_01_04_walk_turn.bvh", "cmu-asf", 0.03, 0.02, 0.12),
+    // Standing, washing hands and face: arms move, feet stay.
+    ("cmu_02_10_stand.bvh", "cmu-asf", 0.03, 0.0, 0.10),
     // A stylized start–walk (toe-out, swinging arms): the 3ds Max-friendly naming, 30 Hz.
     (
         "cmu_131_01_start_walk_excerpt.bvh",
@@ -75,6 +79,48 @@ fn real_cmu_clips_retarget_within_the_limits_and_their_naming_is_detected() {
         assert_eq!(worst.iter().filter(|w| w.1 > 0.10).count(), over, "{file}");
         assert_eq!(r.frame_errors.len(), r.frames);
     }
+}
+
+/// The retargeted turn still turns and the standing clip still stands: heading rate, speed and
+/// cadence of the H1 clips against the human motion they came from.
+#[test]
+fn the_turn_turns_and_the_stand_stands_after_retargeting() {
+    let mut rt = Retargeter::new(&default_assets_dir(), IkConfig::default()).unwrap();
+    let mut clip_of = |file: &str| {
+        let path = mocap(file);
+        let b = Bvh::load(&path).unwrap();
+        let (_, traj) = bvh::to_keypoints_detected(&b, &BvhImportConfig::default(), &path).unwrap();
+        rt.retarget(file, &traj).unwrap().0
+    };
+    let turn = clip_of("cmu_01_04_walk_turn.bvh");
+    // 5.5 s, about 330° to the left while walking at ~0.8 m/s (the human's pelvis).
+    let heading = turn.mean_yaw_rate() * turn.duration_s();
+    assert!(
+        (5.3..6.3).contains(&heading),
+        "heading change {heading} rad"
+    );
+    assert!(
+        (0.6..1.0).contains(&turn.mean_root_speed()),
+        "{}",
+        turn.mean_root_speed()
+    );
+    assert!(
+        (80.0..130.0).contains(&turn.cadence_steps_per_min()),
+        "{}",
+        turn.cadence_steps_per_min()
+    );
+    let stand = clip_of("cmu_02_10_stand.bvh");
+    assert!(
+        stand.mean_root_speed() < 0.05,
+        "{}",
+        stand.mean_root_speed()
+    );
+    assert_eq!(stand.cadence_steps_per_min(), 0.0);
+    assert!(
+        stand.mean_yaw_rate().abs() < 0.2,
+        "{}",
+        stand.mean_yaw_rate()
+    );
 }
 
 #[test]

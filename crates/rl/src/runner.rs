@@ -123,6 +123,15 @@ pub fn motion_library(
         }
         clips.push(c);
     }
+    if let Some(w) = &amp.clip_weights {
+        if let Some(unknown) = w.keys().find(|k| !clips.iter().any(|c| &c.name == *k)) {
+            let known: Vec<&str> = clips.iter().map(|c| c.name.as_str()).collect();
+            return Err(drdp_motion::MotionError::Invalid(format!(
+                "amp.clip_weights: no clip named `{unknown}` in the reference set (clips: {}); fix the name or add the clip to amp.extra_clips",
+                known.join(", ")
+            )));
+        }
+    }
     let weights = amp.clip_weights.as_ref().map(|w| {
         clips
             .iter()

@@ -182,6 +182,39 @@ fn every_shipped_expert_config_parses() {
 }
 
 #[test]
+fn the_mocap_expert_config_trains_on_the_real_clips_beside_the_synthesized_ones() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut c = ExpertConfig::from_file(&root.join("configs/quick/expert-mocap.toml")).unwrap();
+    // Its clip paths are relative to the repository root (where it is run from).
+    c.amp.extra_clips = c.amp.extra_clips.iter().map(|p| root.join(p)).collect();
+    let lib = drdp_rl::runner::motion_library(&c.amp, &default_assets_dir()).unwrap();
+    let names: Vec<&str> = lib.clips().iter().map(|k| k.name.as_str()).collect();
+    for real in [
+        "cmu_02_01_walk",
+        "cmu_02_02_walk_leftupleg_cm_yxz",
+        "cmu_01_04_walk_turn",
+        "cmu_02_10_stand",
+    ] {
+        assert!(names.contains(&real), "{real} missing from {names:?}");
+    }
+    assert_eq!(names.len(), 14, "{names:?}");
+    // A weight for a clip that is not there is refused, naming it.
+    c.amp
+        .clip_weights
+        .as_mut()
+        .unwrap()
+        .insert("cmu_02_01_wlak".into(), 1.0);
+    let e = drdp_rl::runner::motion_library(&c.amp, &default_assets_dir())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("amp.clip_weights") && e.contains("cmu_02_01_wlak"),
+        "{e}"
+    );
+}
+
+#[test]
 fn extra_clips_join_the_reference_set_under_their_names() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/mocap/clips");
     let mut c = ExpertConfig::default();
