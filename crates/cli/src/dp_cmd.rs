@@ -155,15 +155,18 @@ pub fn run(cmd: DpCommand) -> Result<()> {
     }
 }
 
-/// The metrics so far on disk, then the EMA policy and the resumable trainer state.
+/// The metrics so far on disk, then the EMA policy and the resumable trainer state, as one
+/// commit (the four files are always of the same step).
 fn checkpoint(
     trainer: &drdp_diffusion::trainer::Trainer,
-    metrics: &std::fs::File,
+    metrics: &mut drdp_run::metrics::MetricsLog,
     out: &std::path::Path,
 ) -> Result<()> {
-    metrics.sync_data()?;
-    drdp_diffusion::policy::save_checkpoint(trainer, out)?;
-    trainer.save_state(out)?;
+    metrics.flush()?;
+    let mut commit = drdp_run::atomic::Commit::new(out)?;
+    drdp_diffusion::policy::add_checkpoint(trainer, &mut commit)?;
+    trainer.add_state(&mut commit)?;
+    commit.finish()?;
     Ok(())
 }
 
@@ -248,10 +251,10 @@ fn train(a: TrainArgs) -> Result<()> {
             cfg.epochs, cfg.batch, cfg.steps
         );
     }
-    std::fs::create_dir_all(&a.out)?;
-    let metrics_path = a.out.join("metrics.jsonl");
+    let _lock = drdp_run::RunLock::acquire(&a.out, "drdp dp train")?;
+    let metrics_path = a.out.join(drdp_run::metrics::METRICS_FILE);
     let mut losses = Vec::new();
-    if Trainer::has_state(&a.out) {
+    let mut metrics = if Trainer::has_state(&a.out) {
         anyhow::ensure!(
             a.resume,
             "{} already holds a training run; pass --resume to continue it, or use another --out",
@@ -259,32 +262,20 @@ fn train(a: TrainArgs) -> Result<()> {
         );
         trainer.load_state(&a.out)?;
         // Keep the metrics of the steps the checkpoint covers; later lines are redone.
-        let text = std::fs::read_to_string(&metrics_path).unwrap_or_default();
-        let mut kept = String::new();
-        for line in text.lines() {
-            let Ok(v) = serde_json::from_str::<serde_json::Value>(line) else {
-                break;
-            };
-            let step = v["step"].as_u64().unwrap_or(u64::MAX);
-            if step > trainer.step {
-                break;
-            }
-            if let Some(l) = v["loss"].as_f64() {
-                losses.push((step as f64, l));
-            }
-            kept += line;
-            kept += "\n";
-        }
-        drdp_eval::study::write_atomic(&metrics_path, kept.as_bytes())?;
+        let (log, kept) = drdp_run::metrics::MetricsLog::resume(&metrics_path, |v| {
+            v["step"].as_u64().unwrap_or(u64::MAX) <= trainer.step
+        })?;
+        losses.extend(
+            kept.iter()
+                .filter_map(|v| Some((v["step"].as_u64()? as f64, v["loss"].as_f64()?))),
+        );
         eprintln!("resuming {} at step {}", a.out.display(), trainer.step);
+        log
     } else {
         // A fresh run; an old completion marker must not survive it.
-        let _ = std::fs::remove_file(a.out.join(drdp_eval::study::TRAIN_DONE));
-        std::fs::write(&metrics_path, "")?;
-    }
-    let mut metrics = std::fs::OpenOptions::new()
-        .append(true)
-        .open(&metrics_path)?;
+        drdp_run::marker::clear(&a.out, drdp_run::marker::TRAIN_DONE)?;
+        drdp_run::metrics::MetricsLog::fresh(&metrics_path)?
+    };
     let bar = indicatif::ProgressBar::new(cfg.steps);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -299,7 +290,7 @@ fn train(a: TrainArgs) -> Result<()> {
     for step in first..=cfg.steps {
         if crate::signals::terminated() {
             // Preempted or out of time: keep every step done so far, then stop.
-            checkpoint(&trainer, &metrics, &a.out)?;
+            checkpoint(&trainer, &mut metrics, &a.out)?;
             bar.abandon();
             anyhow::bail!(
                 "stopped by SIGTERM after step {}; checkpoint saved in {} (rerun with --resume to continue)",
@@ -314,18 +305,13 @@ fn train(a: TrainArgs) -> Result<()> {
             a.out.display()
         );
         losses.push((step as f64, loss));
-        use std::io::Write;
         let done = (step - first + 1) as f64;
-        writeln!(
-            metrics,
-            "{}",
-            json!({"step": step, "loss": loss, "samples_per_s": done * cfg.batch as f64 / t0.elapsed().as_secs_f64()})
-        )?;
+        metrics.append(&json!({"step": step, "loss": loss, "samples_per_s": done * cfg.batch as f64 / t0.elapsed().as_secs_f64()}))?;
         bar.set_position(step);
         bar.set_message(format!("loss {loss:.4}"));
         let evaluate = a.eval_every > 0 && step % a.eval_every == 0;
         if step % a.checkpoint_every == 0 || step == cfg.steps || evaluate {
-            checkpoint(&trainer, &metrics, &a.out)?;
+            checkpoint(&trainer, &mut metrics, &a.out)?;
         }
         if evaluate {
             let target = drdp_eval::Target::parse(&a.eval_target)?;
@@ -340,11 +326,7 @@ fn train(a: TrainArgs) -> Result<()> {
                 &drdp_sim::default_assets_dir(),
             )?;
             tch::set_num_threads(a.threads);
-            writeln!(
-                metrics,
-                "{}",
-                json!({"step": step, "eval_target": target.name(), "eval_success_rate": r.metrics.success_rate, "eval_tracking": r.metrics.tracking, "eval_smoothness": r.metrics.smoothness})
-            )?;
+            metrics.append(&json!({"step": step, "eval_target": target.name(), "eval_success_rate": r.metrics.success_rate, "eval_tracking": r.metrics.tracking, "eval_smoothness": r.metrics.smoothness}))?;
             bar.println(format!(
                 "step {step}: {} success {:.2}, tracking {:.3} m/s, smoothness {:.1}",
                 target.name(),
@@ -356,10 +338,10 @@ fn train(a: TrainArgs) -> Result<()> {
     }
     bar.finish();
     // The study's completion marker: the last step's checkpoint is on disk.
-    drdp_eval::study::write_atomic(
-        &a.out.join(drdp_eval::study::TRAIN_DONE),
-        serde_json::to_string(&json!({"steps": cfg.steps, "seconds": t0.elapsed().as_secs_f64()}))?
-            .as_bytes(),
+    drdp_run::marker::set(
+        &a.out,
+        drdp_run::marker::TRAIN_DONE,
+        &json!({"steps": cfg.steps, "seconds": t0.elapsed().as_secs_f64()}),
     )?;
     let panel = crate::plot::Panel {
         title: "diffusion loss (MSE on ε)".into(),
@@ -492,15 +474,9 @@ fn save_bench_model(vs: &nn::VarStore, cfg: &ModelConfig, dir: &std::path::Path)
         step: 0,
     };
     let tensors: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
-    drdp_nn::fsio::write_atomic_with(&dir.join("model.safetensors"), |tmp| {
-        Tensor::write_safetensors(&tensors, tmp).map_err(|e| e.to_string())
-    })
-    .map_err(anyhow::Error::msg)?;
-    drdp_nn::fsio::write_atomic(
-        &dir.join("config.json"),
-        serde_json::to_string_pretty(&meta)?.as_bytes(),
-    )
-    .map_err(anyhow::Error::msg)?;
+    let mut commit = drdp_run::atomic::Commit::new(dir)?;
+    drdp_diffusion::policy::add_policy_files(&mut commit, &tensors, &meta)?;
+    commit.finish()?;
     eprintln!("saved the benchmarked model to {}", dir.display());
     Ok(())
 }

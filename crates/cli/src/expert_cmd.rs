@@ -264,7 +264,6 @@ fn best_snapshot(results: &[&drdp_eval::EvalResult], min_success: f64) -> Option
 }
 
 fn rank(a: RankArgs) -> Result<()> {
-    use std::io::Write;
     let target = Target::parse(&a.target)?;
     let dir = a.run.join("snapshots");
     let mut snaps: Vec<String> = std::fs::read_dir(&dir)
@@ -306,7 +305,7 @@ fn rank(a: RankArgs) -> Result<()> {
         .iter()
         .map(|r| serde_json::to_string(r).expect("serializes") + "\n")
         .collect();
-    drdp_eval::study::write_atomic(&cache, text.as_bytes())?;
+    drdp_run::atomic::write_file(&cache, text.as_bytes())?;
     let bar = ProgressBar::new(todo.len() as u64);
     bar.set_style(
         ProgressStyle::with_template(
@@ -324,14 +323,7 @@ fn rank(a: RankArgs) -> Result<()> {
             snapshot: s.clone(),
             result,
         };
-        let line = serde_json::to_string(&r)? + "\n";
-        let mut f = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&cache)
-            .with_context(|| format!("{}: cannot append", cache.display()))?;
-        f.write_all(line.as_bytes())
-            .and_then(|_| f.sync_data())
-            .with_context(|| format!("{}: cannot append", cache.display()))?;
+        drdp_run::metrics::append_to(&cache, &r)?;
         done.push(r);
         bar.inc(1);
     }

@@ -105,7 +105,7 @@ fn onnx(a: OnnxArgs) -> Result<()> {
 fn write_samples(onnx: &Path, s: &drdp_export::reference::Sample) -> Result<()> {
     let p = onnx.with_extension("samples.json");
     let text = serde_json::to_string(s)?;
-    drdp_nn::fsio::write_atomic(&p, text.as_bytes()).map_err(anyhow::Error::msg)?;
+    drdp_run::atomic::write_file(&p, text.as_bytes())?;
     eprintln!("wrote {}", p.display());
     Ok(())
 }

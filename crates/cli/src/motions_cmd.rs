@@ -108,9 +108,9 @@ fn synth(a: SynthArgs) -> Result<()> {
             );
         }
     }
-    std::fs::write(
-        a.out.join("gait_params.toml"),
-        toml::to_string_pretty(&params)?,
+    drdp_run::atomic::write_file(
+        &a.out.join("gait_params.toml"),
+        toml::to_string_pretty(&params)?.as_bytes(),
     )?;
     if a.json {
         println!(

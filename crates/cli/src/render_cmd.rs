@@ -242,7 +242,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
     if let Some(p) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(p).with_context(|| format!("creating {}", p.display()))?;
     }
-    let tmp = a.out.with_extension("tmp.mp4");
+    let tmp = drdp_run::atomic::temp_name_keeping_extension(&a.out);
     let mut enc = Command::new(&ffmpeg)
         .args([
             "-y",
@@ -382,7 +382,7 @@ pub fn run(a: RenderArgs) -> Result<()> {
         let _ = std::fs::remove_file(&tmp);
         bail!("ffmpeg failed ({status}) encoding {}", a.out.display());
     }
-    std::fs::rename(&tmp, &a.out).with_context(|| format!("writing {}", a.out.display()))?;
+    drdp_run::atomic::publish(&tmp, &a.out)?;
     let wall = t0.elapsed().as_secs_f64();
     let video_s = frames as f64 / a.fps as f64;
     let report = json!({

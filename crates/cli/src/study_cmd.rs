@@ -4,7 +4,8 @@
 use anyhow::{bail, Context, Result};
 use clap::Args;
 use drdp_eval::report::{self, Paper};
-use drdp_eval::study::{write_atomic, Stage, Study, StudyPreset};
+use drdp_eval::study::{Stage, Study, StudyPreset};
+use drdp_run::atomic::write_file as write_atomic;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -246,6 +247,12 @@ pub fn run_study(a: StudyArgs) -> Result<()> {
         }
     };
     let jobs = a.jobs.or(study.preset.jobs).unwrap_or(1).max(1);
+    // The whole study holds its folder; one stage (a Slurm array task) holds only the stage's
+    // own output folder (its collect or dp train does), so tasks of one array run side by side.
+    let _lock = match a.stage {
+        None => Some(drdp_run::RunLock::acquire(&study.dir, "drdp study")?),
+        Some(_) => None,
+    };
     run_stages(&study, &exe, &stages, jobs, a.stage.is_some())?;
     if a.stage.is_none() || a.stage.as_deref() == Some("merge") {
         let cells = study.write_results()?;

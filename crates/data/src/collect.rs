@@ -62,14 +62,8 @@ pub struct CollectReport {
 }
 
 fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let tmp = path.with_extension("json.tmp");
     let text = serde_json::to_string_pretty(value).map_err(|e| file_err(path, e))?;
-    std::fs::write(&tmp, text)
-        .map_err(|e| file_err(&tmp, format!("write failed (disk full?): {e}")))?;
-    std::fs::File::open(&tmp)
-        .and_then(|f| f.sync_all())
-        .map_err(|e| file_err(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| file_err(path, e))
+    Ok(drdp_run::atomic::write_file(path, text.as_bytes())?)
 }
 
 pub fn read_manifest(out: &Path) -> Result<Option<Manifest>> {
@@ -101,6 +95,8 @@ pub fn collect(
     let env = cfg.setup.env_config(base_env);
     std::fs::create_dir_all(out)
         .map_err(|e| file_err(out, format!("cannot create (read-only or disk full?): {e}")))?;
+    // One collection per folder: a second one would race on the same temp names.
+    let _lock = drdp_run::RunLock::acquire(out, "drdp collect")?;
     let mut manifest = match read_manifest(out)? {
         Some(m) => {
             if m.config != *cfg || m.env != env {

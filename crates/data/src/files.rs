@@ -135,29 +135,13 @@ fn props() -> WriterProperties {
 
 /// Writes `batch` to `path` atomically.
 pub fn write_parquet(path: &Path, batch: &RecordBatch) -> Result<()> {
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| file_err(dir, format!("cannot create folder: {e}")))?;
-    }
-    let tmp = path.with_extension("parquet.tmp");
-    let written = (|| -> Result<()> {
-        let file = File::create(&tmp).map_err(|e| file_err(&tmp, format!("cannot create: {e}")))?;
-        let mut w = ArrowWriter::try_new(file, batch.schema(), Some(props()))
-            .map_err(|e| file_err(&tmp, e))?;
-        w.write(batch)
-            .map_err(|e| file_err(&tmp, format!("write failed (disk full?): {e}")))?;
-        let file = w
-            .into_inner()
-            .map_err(|e| file_err(&tmp, format!("write failed (disk full?): {e}")))?;
-        file.sync_all()
-            .map_err(|e| file_err(&tmp, format!("fsync failed (disk full?): {e}")))
-    })();
-    if let Err(e) = written {
-        // No partial file is left behind.
-        let _ = std::fs::remove_file(&tmp);
-        return Err(e);
-    }
-    std::fs::rename(&tmp, path).map_err(|e| file_err(path, format!("rename failed: {e}")))
+    Ok(drdp_run::atomic::write_file_with(path, |tmp| {
+        let file = File::create(tmp).map_err(|e| format!("cannot create: {e}"))?;
+        let mut w =
+            ArrowWriter::try_new(file, batch.schema(), Some(props())).map_err(|e| e.to_string())?;
+        w.write(batch).map_err(|e| e.to_string())?;
+        w.into_inner().map(drop).map_err(|e| e.to_string())
+    })?)
 }
 
 /// Reads a whole Parquet file (optionally only some columns) into one batch.

@@ -34,6 +34,15 @@ pub enum DataError {
 
 pub type Result<T> = std::result::Result<T, DataError>;
 
+impl From<drdp_run::RunError> for DataError {
+    fn from(e: drdp_run::RunError) -> DataError {
+        DataError::File {
+            path: e.path,
+            message: e.message,
+        }
+    }
+}
+
 pub(crate) fn file_err(path: &std::path::Path, message: impl std::fmt::Display) -> DataError {
     DataError::File {
         path: path.to_path_buf(),

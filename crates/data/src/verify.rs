@@ -241,10 +241,7 @@ pub fn write_meta(out: &Path, manifest: &Manifest) -> Result<()> {
 }
 
 fn write_text(path: &Path, text: &str) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text)
-        .map_err(|e| file_err(&tmp, format!("write failed (disk full?): {e}")))?;
-    std::fs::rename(&tmp, path).map_err(|e| file_err(path, e))
+    Ok(drdp_run::atomic::write_file(path, text.as_bytes())?)
 }
 
 /// Checks a dataset folder: every file readable, counts match the metadata, indices

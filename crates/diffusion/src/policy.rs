@@ -6,6 +6,7 @@ use crate::inference::{Denoise, FrozenDenoiser};
 use crate::model::Denoiser;
 use crate::schedule::{ddim_step_from_x0, x0_and_eps, Prediction, Schedule, Spacing};
 use crate::trainer::{Normalizers, TrainConfig, Trainer};
+use drdp_run::atomic::Commit;
 use drdp_sim::{BatchPolicy, ACTION_DIM, OBS_DIM};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -23,6 +24,15 @@ pub struct CheckpointError {
     pub message: String,
 }
 
+impl From<drdp_run::RunError> for CheckpointError {
+    fn from(e: drdp_run::RunError) -> CheckpointError {
+        CheckpointError {
+            path: e.path.display().to_string(),
+            message: e.message,
+        }
+    }
+}
+
 fn cerr(path: &Path, m: impl std::fmt::Display) -> CheckpointError {
     CheckpointError {
         path: path.display().to_string(),
@@ -37,31 +47,50 @@ pub struct CheckpointMeta {
     pub step: u64,
 }
 
-/// Writes the EMA weights and the metadata into `dir` (temp files, then rename).
-pub fn save_checkpoint(trainer: &Trainer, dir: &Path) -> Result<(), CheckpointError> {
-    std::fs::create_dir_all(dir).map_err(|e| cerr(dir, e))?;
-    let w = dir.join("model.safetensors.tmp");
+/// Adds the inference checkpoint — EMA weights and their metadata — to `commit`, so the two
+/// files appear together (see `drdp_run::atomic::Commit`).
+pub fn add_checkpoint(trainer: &Trainer, commit: &mut Commit) -> Result<(), CheckpointError> {
     let cpu: Vec<(String, Tensor)> = trainer
         .ema
         .shadow
         .iter()
         .map(|(n, t)| (n.clone(), t.to_device(Device::Cpu)))
         .collect();
-    Tensor::write_safetensors(&cpu, &w).map_err(|e| cerr(&w, e))?;
-    std::fs::rename(&w, dir.join("model.safetensors")).map_err(|e| cerr(dir, e))?;
     let meta = CheckpointMeta {
         train: trainer.cfg.clone(),
         normalizers: trainer.norms.clone(),
         step: trainer.step,
     };
-    let j = dir.join("config.json.tmp");
-    std::fs::write(&j, serde_json::to_string_pretty(&meta).expect("json"))
-        .map_err(|e| cerr(&j, e))?;
-    std::fs::rename(&j, dir.join("config.json")).map_err(|e| cerr(dir, e))
+    add_policy_files(commit, &cpu, &meta)
+}
+
+/// A policy's two files (weights under their module names, metadata) into `commit`.
+pub fn add_policy_files(
+    commit: &mut Commit,
+    tensors: &[(String, Tensor)],
+    meta: &CheckpointMeta,
+) -> Result<(), CheckpointError> {
+    commit.file_with("model.safetensors", |tmp| {
+        Tensor::write_safetensors(tensors, tmp).map_err(|e| e.to_string())
+    })?;
+    commit.bytes(
+        "config.json",
+        serde_json::to_string_pretty(meta).expect("json").as_bytes(),
+    )?;
+    Ok(())
+}
+
+/// Writes the inference checkpoint into `dir` as one commit.
+pub fn save_checkpoint(trainer: &Trainer, dir: &Path) -> Result<(), CheckpointError> {
+    let mut commit = Commit::new(dir)?;
+    add_checkpoint(trainer, &mut commit)?;
+    Ok(commit.finish()?)
 }
 
 /// A checkpoint's `config.json`, checked to fit the H1 task (63 observations → 19 actions).
 pub fn read_checkpoint_meta(dir: &Path) -> Result<CheckpointMeta, CheckpointError> {
+    // A commit a kill interrupted is finished first, so model and config agree.
+    drdp_run::atomic::recover(dir)?;
     let cj = dir.join("config.json");
     let meta: CheckpointMeta = serde_json::from_str(
         &std::fs::read_to_string(&cj).map_err(|e| cerr(&cj, format!("cannot read: {e}")))?,

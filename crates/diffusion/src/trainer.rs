@@ -171,6 +171,12 @@ fn step_seed(seed: u64, step: u64) -> u64 {
 #[error("{0}")]
 pub struct ResumeError(pub String);
 
+impl From<drdp_run::RunError> for ResumeError {
+    fn from(e: drdp_run::RunError) -> ResumeError {
+        ResumeError(e.to_string())
+    }
+}
+
 impl Trainer {
     /// Normalizes the dataset's observation, action and command columns once, up front, in
     /// place: the columns move into the trainer, so an 8M-transition dataset is held once
@@ -320,11 +326,9 @@ struct StateMeta {
 }
 
 impl Trainer {
-    /// Saves what `--resume` needs to continue bit for bit: weights, EMA, AdamW moments and
-    /// the step (temp files, then rename).
-    pub fn save_state(&self, dir: &Path) -> Result<(), ResumeError> {
-        let e = |p: &Path, m: String| ResumeError(format!("{}: {m}", p.display()));
-        std::fs::create_dir_all(dir).map_err(|x| e(dir, x.to_string()))?;
+    /// Adds what `--resume` needs to continue bit for bit — weights, EMA, AdamW moments and
+    /// the step — to `commit` (beside the inference checkpoint, so both are of one step).
+    pub fn add_state(&self, commit: &mut drdp_run::atomic::Commit) -> Result<(), ResumeError> {
         let mut tensors: Vec<(String, Tensor)> = self
             .vs
             .variables()
@@ -343,29 +347,41 @@ impl Trainer {
             .map(|(n, t)| (n, t.to_device(Device::Cpu)))
             .collect();
         tensors.sort_by(|a, b| a.0.cmp(&b.0));
-        let tmp = dir.join(format!("{STATE_FILE}.tmp"));
-        Tensor::write_safetensors(&tensors, &tmp).map_err(|x| e(&tmp, x.to_string()))?;
-        std::fs::rename(&tmp, dir.join(STATE_FILE)).map_err(|x| e(dir, x.to_string()))?;
+        commit.file_with(STATE_FILE, |tmp| {
+            Tensor::write_safetensors(&tensors, tmp).map_err(|x| x.to_string())
+        })?;
         let meta = StateMeta {
             train: self.cfg.clone(),
             step: self.step,
             ema_step: self.ema.step,
             adam_step: self.opt.step,
         };
-        let tmp = dir.join(format!("{STATE_META}.tmp"));
-        std::fs::write(&tmp, serde_json::to_string_pretty(&meta).expect("json"))
-            .map_err(|x| e(&tmp, format!("write failed (disk full?): {x}")))?;
-        std::fs::rename(&tmp, dir.join(STATE_META)).map_err(|x| e(dir, x.to_string()))
+        commit.bytes(
+            STATE_META,
+            serde_json::to_string_pretty(&meta)
+                .expect("json")
+                .as_bytes(),
+        )?;
+        Ok(())
+    }
+
+    /// Saves the training state into `dir` as one commit.
+    pub fn save_state(&self, dir: &Path) -> Result<(), ResumeError> {
+        let mut commit = drdp_run::atomic::Commit::new(dir)?;
+        self.add_state(&mut commit)?;
+        Ok(commit.finish()?)
     }
 
     /// Whether `dir` holds a saved training state.
     pub fn has_state(dir: &Path) -> bool {
+        let _ = drdp_run::atomic::recover(dir);
         dir.join(STATE_META).exists() && dir.join(STATE_FILE).exists()
     }
 
     /// Restores a state saved by `save_state` into a trainer built with the same config and
     /// data. A different config is refused (the run would not be the one that was started).
     pub fn load_state(&mut self, dir: &Path) -> Result<(), ResumeError> {
+        drdp_run::atomic::recover(dir)?;
         let mp = dir.join(STATE_META);
         let e = |p: &Path, m: String| ResumeError(format!("{}: {m}", p.display()));
         let text = std::fs::read_to_string(&mp).map_err(|x| e(&mp, x.to_string()))?;

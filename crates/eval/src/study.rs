@@ -25,6 +25,12 @@ use std::path::{Path, PathBuf};
 #[error("{0}")]
 pub struct StudyError(pub String);
 
+impl From<drdp_run::RunError> for StudyError {
+    fn from(e: drdp_run::RunError) -> StudyError {
+        StudyError(e.to_string())
+    }
+}
+
 fn err(path: &Path, msg: impl std::fmt::Display) -> StudyError {
     StudyError(format!("{}: {msg}", path.display()))
 }
@@ -665,9 +671,7 @@ impl Study {
         jobs: usize,
         drdp: &str,
     ) -> Result<(), StudyError> {
-        use std::io::Write;
-        let p = self.dir.join(TIMINGS);
-        let line = serde_json::to_string(&StageTiming {
+        let line = StageTiming {
             stage: self.grid.label(st),
             kind: Grid::kind(st).into(),
             seconds,
@@ -677,16 +681,11 @@ impl Study {
                 Stage::Collect(d) => Some(self.grid.datasets[d].size),
                 _ => None,
             },
-        })
-        .expect("json");
-        let mut f = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&p)
-            .map_err(|e| err(&p, e))?;
-        writeln!(f, "{line}")
-            .and_then(|_| f.sync_data())
-            .map_err(|e| err(&p, format!("write failed (disk full?): {e}")))
+        };
+        Ok(drdp_run::metrics::append_to(
+            &self.dir.join(TIMINGS),
+            &line,
+        )?)
     }
 
     /// Reads every finished evaluation into result rows (unfinished ones are left out).
@@ -773,28 +772,16 @@ pub fn read_timings(dir: &Path) -> Vec<StageTiming> {
 }
 
 /// Written by `drdp dp train` when the last step's checkpoint is on disk.
-pub const TRAIN_DONE: &str = "train_done.json";
+pub use drdp_run::marker::TRAIN_DONE;
 
 pub fn read_eval(path: &Path) -> Result<EvalResult, StudyError> {
     let text = std::fs::read_to_string(path).map_err(|e| err(path, e))?;
     serde_json::from_str(&text).map_err(|e| err(path, format!("not an evaluation result: {e}")))
 }
 
-/// Temp name, fsync, rename: readers never see a partial file.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StudyError> {
-    use std::io::Write;
-    if let Some(parent) = path.parent() {
-        std::fs::create_dir_all(parent).map_err(|e| err(parent, e))?;
-    }
-    let tmp = path.with_extension(format!(
-        "{}.tmp",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("")
-    ));
-    let mut f = std::fs::File::create(&tmp).map_err(|e| err(&tmp, e))?;
-    f.write_all(bytes)
-        .and_then(|_| f.sync_all())
-        .map_err(|e| err(&tmp, format!("write failed (disk full?): {e}")))?;
-    std::fs::rename(&tmp, path).map_err(|e| err(path, e))
+/// Atomic (temp name, fsync, rename): readers never see a partial file.
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StudyError> {
+    Ok(drdp_run::atomic::write_file(path, bytes)?)
 }
 
 /// One evaluation.

@@ -52,8 +52,8 @@ fn write(
     let sc = sidecar_path(onnx_path);
     let json = serde_json::to_string_pretty(side).expect("the sidecar serializes");
     // The sidecar first: a graph on disk always has its sidecar beside it.
-    drdp_nn::fsio::write_atomic(&sc, json.as_bytes()).map_err(ExportError::msg)?;
-    drdp_nn::fsio::write_atomic(onnx_path, &bytes).map_err(ExportError::msg)?;
+    drdp_run::atomic::write_file(&sc, json.as_bytes()).map_err(ExportError::msg)?;
+    drdp_run::atomic::write_file(onnx_path, &bytes).map_err(ExportError::msg)?;
     Ok(Written {
         onnx: onnx_path.to_path_buf(),
         sidecar: sc,

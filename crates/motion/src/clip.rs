@@ -245,14 +245,10 @@ impl Clip {
 
     /// Writes `.npz` atomically (temp name, fsync, rename).
     pub fn save(&self, path: &Path) -> Result<()> {
-        let io = |e: &dyn std::fmt::Display| MotionError::Io {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        };
         let n = self.frames();
-        let tmp = path.with_extension("npz.tmp");
-        {
-            let file = File::create(&tmp).map_err(|e| io(&e))?;
+        drdp_run::atomic::write_file_with(path, |tmp| {
+            let io = |e: &dyn std::fmt::Display| e.to_string();
+            let file = File::create(tmp).map_err(|e| io(&e))?;
             let mut npz = NpzWriter::new(file);
             let arr2 =
                 |rows: Vec<f64>, cols: usize| Array2::from_shape_vec((n, cols), rows).unwrap();
@@ -283,10 +279,12 @@ impl Clip {
                     .map_err(|e| io(&e))?;
             }
             let mut file = npz.finish().map_err(|e| io(&e))?;
-            file.flush().map_err(|e| io(&e))?;
-            file.sync_all().map_err(|e| io(&e))?;
-        }
-        std::fs::rename(&tmp, path).map_err(|e| io(&e))
+            file.flush().map_err(|e| io(&e))
+        })
+        .map_err(|e| MotionError::Io {
+            path: e.path,
+            message: e.message,
+        })
     }
 
     /// Reads `.npz`, checking every array's shape and values.

@@ -5,11 +5,9 @@
 //!   (tch's built-in optimizers cannot save their state).
 //! - `weights`: a safetensors file into a VarStore, by name, with clear mismatch errors.
 //! - `device`: `--device cpu|cuda|auto`, loading libtorch's CUDA backend on demand.
-//! - `fsio`: atomic file writes (temp name, fsync, rename).
 //! - `rng`: libtorch's one random generator, held while a seeded piece of work draws from it.
 pub mod adam;
 pub mod device;
-pub mod fsio;
 pub mod rng;
 pub mod weights;
 

@@ -4,7 +4,6 @@
 //! written to a temporary folder, fsynced, and swapped in by rename.
 use crate::normalizer::Normalizer;
 use serde::{Deserialize, Serialize};
-use std::fs::File;
 use std::path::{Path, PathBuf};
 use tch::Tensor;
 
@@ -50,29 +49,27 @@ impl From<&NormalizerState> for Normalizer {
     }
 }
 
-/// Writes `files` (name → writer) into `dir` atomically.
+impl From<drdp_run::RunError> for CheckpointError {
+    fn from(e: drdp_run::RunError) -> CheckpointError {
+        CheckpointError::File {
+            path: e.path,
+            message: e.message,
+        }
+    }
+}
+
+/// Fills `dir` through `write` (given a staging folder) and swaps it in whole
+/// (`drdp_run::atomic::commit_dir`).
 pub fn write_dir_atomically(
     dir: &Path,
     write: impl FnOnce(&Path) -> Result<(), CheckpointError>,
 ) -> Result<(), CheckpointError> {
-    let tmp = dir.with_extension("tmp");
-    let old = dir.with_extension("old");
-    let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).map_err(|e| err(&tmp, format!("cannot create: {e}")))?;
-    write(&tmp)?;
-    for entry in std::fs::read_dir(&tmp).map_err(|e| err(&tmp, e))? {
-        let p = entry.map_err(|e| err(&tmp, e))?.path();
-        File::open(&p)
-            .and_then(|f| f.sync_all())
-            .map_err(|e| err(&p, format!("fsync: {e}")))?;
-    }
-    let _ = std::fs::remove_dir_all(&old);
-    if dir.exists() {
-        std::fs::rename(dir, &old).map_err(|e| err(dir, e))?;
-    }
-    std::fs::rename(&tmp, dir).map_err(|e| err(dir, e))?;
-    let _ = std::fs::remove_dir_all(&old);
-    Ok(())
+    drdp_run::atomic::commit_dir(dir, write)
+}
+
+/// A folder `write_dir_atomically` wrote, put back whole if a kill fell inside the swap.
+pub fn recover_dir(dir: &Path) -> Result<(), CheckpointError> {
+    Ok(drdp_run::atomic::recover_dir(dir)?)
 }
 
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), CheckpointError> {

@@ -24,6 +24,7 @@ pub struct PolicyMeta {
 /// The policy folder of `dir` (a run folder holding `policy/`, or the policy folder itself)
 /// and its `policy.json`, checked to fit the H1 task (63 observations → 19 actions).
 pub fn read_policy_meta(dir: &Path) -> Result<(PathBuf, PolicyMeta), CheckpointError> {
+    crate::checkpoint::recover_dir(&dir.join("policy"))?;
     let dir = if dir.join("policy").join("policy.json").exists() {
         dir.join("policy")
     } else {

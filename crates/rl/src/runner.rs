@@ -240,6 +240,7 @@ impl Runner {
     /// Continues the run in `out` from its checkpoint.
     pub fn resume(out: &Path, assets: &Path) -> Result<Runner, TrainError> {
         let ck = out.join("checkpoint");
+        crate::checkpoint::recover_dir(&ck)?;
         let cfg_path = ck.join("config.toml");
         let cfg = crate::config::ExpertConfig::from_file(&cfg_path)
             .map_err(|e| TrainError::Config(e.0))?;
@@ -329,30 +330,21 @@ impl Runner {
 
     /// Trains until `runner.iterations`, calling `on_iteration` after each.
     pub fn run(&mut self, mut on_iteration: impl FnMut(&IterationStats)) -> Result<(), TrainError> {
-        std::fs::create_dir_all(&self.out).map_err(|e| err(&self.out, e))?;
-        std::fs::write(self.out.join("config.toml"), self.cfg.to_toml())
-            .map_err(|e| err(&self.out, e))?;
-        let metrics_path = self.out.join("metrics.jsonl");
+        let _lock = drdp_run::RunLock::acquire(&self.out, "drdp expert train")
+            .map_err(CheckpointError::from)?;
+        drdp_run::atomic::write_file(&self.out.join("config.toml"), self.cfg.to_toml().as_bytes())
+            .map_err(CheckpointError::from)?;
         // Drop metric lines past the checkpoint (from a killed run), so none are duplicated.
-        let kept: Vec<String> = std::fs::read_to_string(&metrics_path)
-            .unwrap_or_default()
-            .lines()
-            .filter(|l| {
-                serde_json::from_str::<IterationStats>(l)
-                    .is_ok_and(|s| s.iteration <= self.iteration)
-            })
-            .map(String::from)
-            .collect();
-        let mut text = kept.join("\n");
-        if !text.is_empty() {
-            text.push('\n');
-        }
-        std::fs::write(&metrics_path, &text).map_err(|e| err(&metrics_path, e))?;
-        use std::io::Write;
-        let mut metrics = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&metrics_path)
-            .map_err(|e| err(&metrics_path, e))?;
+        let iteration = self.iteration;
+        let (mut metrics, _) = drdp_run::metrics::MetricsLog::resume(
+            &self.out.join(drdp_run::metrics::METRICS_FILE),
+            |v| {
+                v["iteration"]
+                    .as_u64()
+                    .is_some_and(|i| i as usize <= iteration)
+            },
+        )
+        .map_err(CheckpointError::from)?;
         while self.iteration < self.cfg.runner.iterations {
             let stats = self.iterate();
             if self.learner.diverged()
@@ -365,17 +357,12 @@ impl Runner {
                     dir: self.out.join("checkpoint"),
                 });
             }
-            writeln!(
-                metrics,
-                "{}",
-                serde_json::to_string(&stats).expect("stats serialize")
-            )
-            .map_err(|e| err(&metrics_path, e))?;
+            metrics.append(&stats).map_err(CheckpointError::from)?;
             on_iteration(&stats);
             if self.iteration % self.cfg.runner.checkpoint_every == 0
                 || self.iteration == self.cfg.runner.iterations
             {
-                metrics.flush().map_err(|e| err(&metrics_path, e))?;
+                metrics.flush().map_err(CheckpointError::from)?;
                 self.save()?;
                 self.restart_envs();
             }

@@ -517,7 +517,6 @@ fn save_screenshot(
         let mut wr = enc.write_header().context("screenshot PNG")?;
         wr.write_image_data(rgb).context("screenshot PNG")?;
     }
-    drdp_nn::fsio::write_atomic(&path, &png_bytes)
-        .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+    drdp_run::atomic::write_file(&path, &png_bytes)?;
     Ok(path)
 }
