@@ -66,19 +66,25 @@ threads = 2
 T
 q "$BIN" study --preset study.toml --out study
 strip() { python3 -c '
-import json, re, sys
-TIME = re.compile(r"(_s$|per_s$|^seconds$|^drdp$|^jobs$|^time|^date|^started|^finished|^wall|elapsed|^host|^pid|^binary|^command)")
+import json, os, re, sys
+# FP_IGNORE_KEYS (a regex) drops more keys, to show that a change of format is the only one.
+extra = os.environ.get("FP_IGNORE_KEYS")
+TIME = re.compile(r"(_s$|per_s$|^seconds$|^drdp$|^jobs$|^time|^date|^started|^finished|^wall|elapsed|^host|^pid|^binary|^command" + ("|" + extra if extra else "") + ")")
 def clean(v):
     if isinstance(v, dict):
         return {k: clean(x) for k, x in v.items() if not TIME.search(k)}
     if isinstance(v, list):
         return [clean(x) for x in v]
     return v
-for line in sys.stdin:
-    try:
-        print(json.dumps(clean(json.loads(line)), sort_keys=True))
-    except ValueError:
-        print(line, end="")
+text = sys.stdin.read()
+try:
+    print(json.dumps(clean(json.loads(text)), sort_keys=True))
+except ValueError:
+    for line in text.splitlines():
+        try:
+            print(json.dumps(clean(json.loads(line)), sort_keys=True))
+        except ValueError:
+            print(line)
 '; }
 find . -type f ! -name log.txt ! -name '*.png' ! -name '*.svg' ! -name '*.toml' | LC_ALL=C sort | while read -r f; do
   case "$f" in

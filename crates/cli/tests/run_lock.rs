@@ -10,11 +10,13 @@ use std::time::{Duration, Instant};
 
 fn collect(out: &Path) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_drdp"));
-    c.args(["collect", "--setup", "none", "--size", "200000", "--envs", "4"])
-        .args(["--threads", "1", "--seed", "3", "--out"])
-        .arg(out)
-        .arg("--expert")
-        .arg(root().join("models/expert-h1"));
+    c.args([
+        "collect", "--setup", "none", "--size", "200000", "--envs", "4",
+    ])
+    .args(["--threads", "1", "--seed", "3", "--out"])
+    .arg(out)
+    .arg("--expert")
+    .arg(root().join("models/expert-h1"));
     c
 }
 

@@ -5,8 +5,9 @@
 //! same command, skips the listed shards and redoes the rest: no transition is lost or
 //! duplicated, and the final bytes equal an uninterrupted run's.
 use crate::files::{episodes_batch, write_parquet, Episode};
+pub use crate::manifest::{read_manifest, CollectConfig, Manifest, ShardRecord};
+use crate::manifest::{sha256_of, write_manifest};
 use crate::schema::{data_path, CHUNK_SIZE, FPS};
-use crate::setup::Setup;
 use crate::{file_err, DataError, Result};
 use drdp_sim::env::episode_seed;
 use drdp_sim::init_state::InitStateSource;
@@ -14,42 +15,6 @@ use drdp_sim::{BatchPolicy, EnvShared, SimConfig, VecEnv, ACTION_DIM, OBS_DIM, P
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct CollectConfig {
-    pub setup: Setup,
-    /// Total transitions.
-    pub size: u64,
-    pub seed: u64,
-    pub num_envs: usize,
-    pub threads: usize,
-    /// Transitions per data file (the size cap; ~38 MB per 100k at 95 floats a row, before
-    /// compression).
-    pub transitions_per_file: u64,
-    /// Who acted, for the metadata (e.g. the expert folder and its iteration).
-    pub expert: String,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ShardRecord {
-    pub file_index: usize,
-    pub chunk_index: usize,
-    pub transitions: u64,
-    pub first_episode: i64,
-    pub episodes: i64,
-    /// Per episode: length, randomization parameters (JSON), body scale.
-    pub episode_lengths: Vec<i64>,
-    pub episode_params: Vec<String>,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Manifest {
-    pub config: CollectConfig,
-    /// The env config the data was collected under (setup applied).
-    pub env: SimConfig,
-    pub shards: Vec<ShardRecord>,
-    pub complete: bool,
-}
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CollectReport {
@@ -61,23 +26,6 @@ pub struct CollectReport {
     pub transitions_per_s: f64,
 }
 
-fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let text = serde_json::to_string_pretty(value).map_err(|e| file_err(path, e))?;
-    Ok(drdp_run::atomic::write_file(path, text.as_bytes())?)
-}
-
-pub fn read_manifest(out: &Path) -> Result<Option<Manifest>> {
-    let p = out.join("manifest.json");
-    if !p.exists() {
-        return Ok(None);
-    }
-    let text = std::fs::read_to_string(&p).map_err(|e| file_err(&p, e))?;
-    serde_json::from_str(&text)
-        .map(Some)
-        .map_err(|e| file_err(&p, format!("malformed manifest: {e}")))
-}
-
-/// Runs (or resumes) a collection into `out`. `progress(done, total)` is called per step.
 pub fn collect(
     policy: &mut dyn BatchPolicy,
     cfg: &CollectConfig,
@@ -130,7 +78,8 @@ pub fn collect(
         let first_index = (k as u64 * cfg.transitions_per_file) as i64;
         let batch = episodes_batch(&episodes, first_episode, first_index, fps)?;
         let (chunk, file) = (k / CHUNK_SIZE, k % CHUNK_SIZE);
-        write_parquet(&out.join(data_path(chunk, file)), &batch)?;
+        let path = out.join(data_path(chunk, file));
+        write_parquet(&path, &batch)?;
         manifest.shards.push(ShardRecord {
             file_index: file,
             chunk_index: chunk,
@@ -139,13 +88,14 @@ pub fn collect(
             episodes: episodes.len() as i64,
             episode_lengths: episodes.iter().map(|e| e.len() as i64).collect(),
             episode_params: episodes.iter().map(|e| e.params_json.clone()).collect(),
+            sha256: Some(sha256_of(&path)?),
         });
-        write_json_atomic(&out.join("manifest.json"), &manifest)?;
+        write_manifest(out, &manifest)?;
         done += target;
     }
-    crate::verify::write_meta(out, &manifest)?;
+    crate::meta::write_meta(out, &manifest)?;
     manifest.complete = true;
-    write_json_atomic(&out.join("manifest.json"), &manifest)?;
+    write_manifest(out, &manifest)?;
     let seconds = start.elapsed().as_secs_f64();
     let fresh: u64 = manifest.shards[resumed..]
         .iter()

@@ -1,6 +1,6 @@
 //! Parquet in and out: episodes → record batches → files written under a temporary name,
 //! fsynced and renamed, so a kill never leaves a partial file under a real name.
-use crate::schema::{data_schema, VECTOR_FEATURES};
+use crate::schema::{data_schema, SCALAR_COLUMNS, VECTOR_FEATURES};
 use crate::{file_err, Result};
 use arrow::array::{
     Array, ArrayRef, BooleanArray, FixedSizeListArray, Float32Array, Int64Array, RecordBatch,
@@ -87,19 +87,19 @@ pub fn episodes_batch(
             .collect();
         cols.push(fixed_list(v, w));
     }
-    let reward: Vec<f32> = episodes
+    let mut reward: Vec<f32> = episodes
         .iter()
         .flat_map(|e| e.reward.iter().copied())
         .collect();
-    let term: Vec<bool> = episodes
+    let mut term: Vec<bool> = episodes
         .iter()
         .flat_map(|e| e.terminated.iter().copied())
         .collect();
-    let tout: Vec<bool> = episodes
+    let mut tout: Vec<bool> = episodes
         .iter()
         .flat_map(|e| e.timeout.iter().copied())
         .collect();
-    let done: Vec<bool> = term.iter().zip(&tout).map(|(a, b)| *a || *b).collect();
+    let mut done: Vec<bool> = term.iter().zip(&tout).map(|(a, b)| *a || *b).collect();
     let mut ts = Vec::new();
     let mut frame = Vec::new();
     let mut ep = Vec::new();
@@ -111,17 +111,25 @@ pub fn episodes_batch(
         }
     }
     let n = reward.len() as i64;
-    cols.push(Arc::new(Float32Array::from(reward)));
-    cols.push(Arc::new(BooleanArray::from(done)));
-    cols.push(Arc::new(BooleanArray::from(term)));
-    cols.push(Arc::new(BooleanArray::from(tout)));
-    cols.push(Arc::new(Float32Array::from(ts)));
-    cols.push(Arc::new(Int64Array::from(frame)));
-    cols.push(Arc::new(Int64Array::from(ep)));
-    cols.push(Arc::new(Int64Array::from(
-        (first_index..first_index + n).collect::<Vec<_>>(),
-    )));
-    cols.push(Arc::new(Int64Array::from(vec![0i64; n as usize])));
+    let mut scalar = |name: &str| -> ArrayRef {
+        match name {
+            "next.reward" => Arc::new(Float32Array::from(std::mem::take(&mut reward))),
+            "next.done" => Arc::new(BooleanArray::from(std::mem::take(&mut done))),
+            "next.terminated" => Arc::new(BooleanArray::from(std::mem::take(&mut term))),
+            "next.timeout" => Arc::new(BooleanArray::from(std::mem::take(&mut tout))),
+            "timestamp" => Arc::new(Float32Array::from(std::mem::take(&mut ts))),
+            "frame_index" => Arc::new(Int64Array::from(std::mem::take(&mut frame))),
+            "episode_index" => Arc::new(Int64Array::from(std::mem::take(&mut ep))),
+            "index" => Arc::new(Int64Array::from(
+                (first_index..first_index + n).collect::<Vec<_>>(),
+            )),
+            "task_index" => Arc::new(Int64Array::from(vec![0i64; n as usize])),
+            other => unreachable!(
+                "schema::SCALAR_COLUMNS has `{other}`, episodes_batch no values for it"
+            ),
+        }
+    };
+    cols.extend(SCALAR_COLUMNS.iter().map(|(name, _)| scalar(name)));
     RecordBatch::try_new(data_schema(), cols)
         .map_err(|e| crate::DataError::Invalid(format!("building the data batch: {e}")))
 }

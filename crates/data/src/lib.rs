@@ -2,15 +2,19 @@
 //!
 //! - `setup`: the 8 collection setups of the study (which randomization families are on).
 //! - `schema`: the columns, their shapes and names, and `meta/info.json`.
-//! - `collect`: the expert acting in the vector env, written in fixed-size shards with a
-//!   manifest, so a killed collection resumes to the same bytes.
-//! - `files`: Parquet writing (temp name + fsync + rename) and reading.
+//! - `collect`: the expert acting in the vector env, written in fixed-size shards, so a killed
+//!   collection resumes to the same bytes.
+//! - `manifest`: what a collection has committed (shards, their episodes and file hashes).
+//! - `files`: Parquet writing (atomic, via drdp-run) and reading; the data batch.
+//! - `meta`: the LeRobot metadata files (info, stats, tasks, episodes).
 //! - `stats`: per-feature statistics (`meta/stats.json` and per episode).
-//! - `verify`: consistency checks of a dataset folder.
+//! - `verify`: consistency checks of a dataset folder (reads only).
 //! - `reader`: datasets loaded as flat f32 arrays with episode boundaries, and the window
 //!   sampler for diffusion-policy training.
 pub mod collect;
 pub mod files;
+pub mod manifest;
+pub mod meta;
 pub mod reader;
 pub mod schema;
 pub mod setup;

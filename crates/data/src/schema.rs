@@ -16,6 +16,45 @@ pub const VECTOR_FEATURES: [(&str, usize); 4] = [
     ("observation.command", 3),
 ];
 
+/// The type of a scalar column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scalar {
+    F32,
+    Bool,
+    I64,
+}
+
+impl Scalar {
+    pub fn arrow(self) -> DataType {
+        match self {
+            Scalar::F32 => DataType::Float32,
+            Scalar::Bool => DataType::Boolean,
+            Scalar::I64 => DataType::Int64,
+        }
+    }
+    /// LeRobot's name for it in info.json.
+    pub fn dtype(self) -> &'static str {
+        match self {
+            Scalar::F32 => "float32",
+            Scalar::Bool => "bool",
+            Scalar::I64 => "int64",
+        }
+    }
+}
+
+/// Scalar columns, in file order after the vector features: the one list of them.
+pub const SCALAR_COLUMNS: [(&str, Scalar); 9] = [
+    ("next.reward", Scalar::F32),
+    ("next.done", Scalar::Bool),
+    ("next.terminated", Scalar::Bool),
+    ("next.timeout", Scalar::Bool),
+    ("timestamp", Scalar::F32),
+    ("frame_index", Scalar::I64),
+    ("episode_index", Scalar::I64),
+    ("index", Scalar::I64),
+    ("task_index", Scalar::I64),
+];
+
 pub fn data_path(chunk: usize, file: usize) -> String {
     format!("data/chunk-{chunk:03}/file-{file:03}.parquet")
 }
@@ -37,17 +76,11 @@ pub fn data_schema() -> Arc<Schema> {
         .iter()
         .map(|(n, w)| Field::new(*n, fixed(*w), false))
         .collect();
-    fields.extend([
-        Field::new("next.reward", DataType::Float32, false),
-        Field::new("next.done", DataType::Boolean, false),
-        Field::new("next.terminated", DataType::Boolean, false),
-        Field::new("next.timeout", DataType::Boolean, false),
-        Field::new("timestamp", DataType::Float32, false),
-        Field::new("frame_index", DataType::Int64, false),
-        Field::new("episode_index", DataType::Int64, false),
-        Field::new("index", DataType::Int64, false),
-        Field::new("task_index", DataType::Int64, false),
-    ]);
+    fields.extend(
+        SCALAR_COLUMNS
+            .iter()
+            .map(|(n, t)| Field::new(*n, t.arrow(), false)),
+    );
     Arc::new(Schema::new(fields))
 }
 
@@ -86,20 +119,10 @@ pub fn features_json() -> Value {
             json!({"dtype": "float32", "shape": [w], "names": names_of(n)}),
         );
     }
-    for (n, dtype) in [
-        ("next.reward", "float32"),
-        ("next.done", "bool"),
-        ("next.terminated", "bool"),
-        ("next.timeout", "bool"),
-        ("timestamp", "float32"),
-        ("frame_index", "int64"),
-        ("episode_index", "int64"),
-        ("index", "int64"),
-        ("task_index", "int64"),
-    ] {
+    for (n, t) in SCALAR_COLUMNS {
         f.insert(
             n.into(),
-            json!({"dtype": dtype, "shape": [1], "names": null}),
+            json!({"dtype": t.dtype(), "shape": [1], "names": null}),
         );
     }
     Value::Object(f)

@@ -1,341 +1,141 @@
-//! The metadata files (`meta/info.json`, `meta/stats.json`, `meta/tasks.parquet`,
-//! `meta/episodes/…`) written from the manifest and the data files, and `verify`, which
-//! re-reads everything and reports the first inconsistency precisely.
-use crate::collect::{read_manifest, Manifest};
-use crate::files::{bool_col, f32_col, f32_list, i64_col, read_parquet, write_parquet};
-use crate::schema::{
-    data_path, episodes_path, features_json, CHUNK_SIZE, FPS, TASK, VECTOR_FEATURES,
-};
-use crate::stats::{FeatureStats, StatsAccumulator};
-use crate::{file_err, DataError, Result};
-use arrow::array::{ArrayRef, Float64Array, Int64Array, ListArray, RecordBatch, StringArray};
-use arrow::datatypes::{DataType, Field, Float64Type, Schema};
-use serde_json::json;
+//! `verify`: re-reads a dataset folder — every data file against the manifest (row counts,
+//! indices, episode boundaries, finite values, the SHA-256 of its bytes) and the metadata
+//! against the data — and reports the first inconsistency precisely. It writes nothing.
+use crate::files::{bool_col, f32_list, i64_col, read_parquet};
+use crate::manifest::{read_manifest, sha256_of, ShardRecord, MANIFEST_FILE};
+use crate::schema::{episodes_path, VECTOR_FEATURES};
+use crate::stats::FeatureStats;
+use crate::{file_err, Result};
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::sync::Arc;
 
-/// Statistics of every float feature over the whole dataset (streamed file by file).
-pub fn compute_stats(out: &Path, manifest: &Manifest) -> Result<BTreeMap<String, FeatureStats>> {
-    let total: u64 = manifest.shards.iter().map(|s| s.transitions).sum();
-    let mut acc: Vec<(String, usize, StatsAccumulator)> = VECTOR_FEATURES
-        .iter()
-        .map(|(n, w)| (n.to_string(), *w, StatsAccumulator::new(*w, total)))
-        .collect();
-    acc.push(("next.reward".into(), 1, StatsAccumulator::new(1, total)));
-    for s in &manifest.shards {
-        let path = out.join(data_path(s.chunk_index, s.file_index));
-        let batch = read_parquet(&path, None)?;
-        for (name, _, a) in acc.iter_mut() {
-            let v = if name == "next.reward" {
-                f32_col(&batch, name, &path)?
-            } else {
-                f32_list(&batch, name, &path)?
-            };
-            a.push_rows(&v);
-        }
-    }
-    Ok(acc.into_iter().map(|(n, _, a)| (n, a.finish())).collect())
-}
+pub use crate::meta::compute_stats;
 
-fn per_episode_stats(
-    batch: &RecordBatch,
-    path: &Path,
-    lengths: &[i64],
-) -> Result<Vec<(String, Vec<FeatureStats>)>> {
-    let mut out = Vec::new();
-    for (name, w) in VECTOR_FEATURES {
-        let v = f32_list(batch, name, path)?;
-        let mut at = 0usize;
-        let mut per = Vec::new();
-        for &l in lengths {
-            let l = l as usize;
-            let mut a = StatsAccumulator::new(w, l as u64);
-            a.push_rows(&v[at * w..(at + l) * w]);
-            per.push(a.finish());
-            at += l;
-        }
-        out.push((name.to_string(), per));
-    }
-    Ok(out)
-}
-
-fn list_f64(rows: Vec<Vec<f64>>) -> ArrayRef {
-    Arc::new(ListArray::from_iter_primitive::<Float64Type, _, _>(
-        rows.into_iter().map(|r| Some(r.into_iter().map(Some))),
-    ))
-}
-
-/// Writes info.json, stats.json, tasks.parquet and the episodes metadata.
-pub fn write_meta(out: &Path, manifest: &Manifest) -> Result<()> {
-    let meta = out.join("meta");
-    std::fs::create_dir_all(&meta).map_err(|e| file_err(&meta, e))?;
-    let total: u64 = manifest.shards.iter().map(|s| s.transitions).sum();
-    let episodes: i64 = manifest.shards.iter().map(|s| s.episodes).sum();
-    let mut data_mb = 0.0f64;
-    for s in &manifest.shards {
-        let p = out.join(data_path(s.chunk_index, s.file_index));
-        data_mb =
-            data_mb.max(std::fs::metadata(&p).map_err(|e| file_err(&p, e))?.len() as f64 / 1e6);
-    }
-    let info = json!({
-        "codebase_version": "v3.0",
-        "robot_type": "unitree_h1",
-        "total_episodes": episodes,
-        "total_frames": total,
-        "total_tasks": 1,
-        "chunks_size": CHUNK_SIZE,
-        "data_files_size_in_mb": data_mb.ceil().max(1.0),
-        "video_files_size_in_mb": 0,
-        "fps": FPS,
-        "splits": {"train": format!("0:{episodes}")},
-        "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
-        "video_path": null,
-        "features": features_json(),
-        "drdp": {
-            "setup": manifest.config.setup.name(),
-            "expert": manifest.config.expert,
-            "seed": manifest.config.seed,
-            "transitions_per_file": manifest.config.transitions_per_file,
-            "env": manifest.env,
-        },
-    });
-    write_text(
-        &meta.join("info.json"),
-        &serde_json::to_string_pretty(&info).expect("json"),
-    )?;
-    let stats = compute_stats(out, manifest)?;
-    write_text(
-        &meta.join("stats.json"),
-        &serde_json::to_string_pretty(&stats).expect("json"),
-    )?;
-    // LeRobot reads tasks.parquet with pandas and expects the task string as the index:
-    // pandas metadata marks the `task` column as the index.
-    let pandas = json!({
-        "index_columns": ["task"],
-        "column_indexes": [],
-        "columns": [
-            {"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64", "metadata": null},
-            {"name": "task", "field_name": "task", "pandas_type": "unicode", "numpy_type": "object", "metadata": null}
-        ],
-        "creator": {"library": "drdp", "version": env!("CARGO_PKG_VERSION")},
-        "pandas_version": "2.2.0"
-    });
-    let task_schema = Schema::new(vec![
-        Field::new("task_index", DataType::Int64, false),
-        Field::new("task", DataType::Utf8, false),
-    ])
-    .with_metadata(
-        [("pandas".to_string(), pandas.to_string())]
-            .into_iter()
-            .collect(),
-    );
-    let tasks = RecordBatch::try_new(
-        Arc::new(task_schema),
-        vec![
-            Arc::new(Int64Array::from(vec![0i64])),
-            Arc::new(StringArray::from(vec![TASK])),
-        ],
-    )
-    .map_err(|e| DataError::Invalid(e.to_string()))?;
-    write_parquet(&meta.join("tasks.parquet"), &tasks)?;
-
-    // Episodes: one row each, with file locations, index ranges, randomization and stats.
-    let (mut idx, mut len, mut chunk, mut file, mut from, mut to, mut params, mut scale) = (
-        vec![],
-        vec![],
-        vec![],
-        vec![],
-        vec![],
-        vec![],
-        vec![],
-        vec![],
-    );
-    let mut stats_cols: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
-    let mut at = 0i64;
-    for s in &manifest.shards {
-        let path = out.join(data_path(s.chunk_index, s.file_index));
-        let batch = read_parquet(&path, Some(&VECTOR_FEATURES.map(|f| f.0)))?;
-        let per = per_episode_stats(&batch, &path, &s.episode_lengths)?;
-        for (k, &l) in s.episode_lengths.iter().enumerate() {
-            idx.push(s.first_episode + k as i64);
-            len.push(l);
-            chunk.push(s.chunk_index as i64);
-            file.push(s.file_index as i64);
-            from.push(at);
-            to.push(at + l);
-            at += l;
-            let p = &s.episode_params[k];
-            scale.push(
-                serde_json::from_str::<serde_json::Value>(p)
-                    .ok()
-                    .and_then(|v| v.get("scale")?.as_f64())
-                    .unwrap_or(1.0),
-            );
-            params.push(p.clone());
-            for (name, st) in &per {
-                for (stat, v) in [
-                    ("min", &st[k].min),
-                    ("max", &st[k].max),
-                    ("mean", &st[k].mean),
-                    ("std", &st[k].std),
-                ] {
-                    stats_cols
-                        .entry(format!("stats/{name}/{stat}"))
-                        .or_default()
-                        .push(v.clone());
-                }
-            }
-        }
-    }
-    let mut fields = vec![
-        Field::new("episode_index", DataType::Int64, false),
-        Field::new("length", DataType::Int64, false),
-        Field::new(
-            "tasks",
-            DataType::List(Arc::new(Field::new("item", DataType::Utf8, true))),
-            false,
-        ),
-        Field::new("data/chunk_index", DataType::Int64, false),
-        Field::new("data/file_index", DataType::Int64, false),
-        Field::new("dataset_from_index", DataType::Int64, false),
-        Field::new("dataset_to_index", DataType::Int64, false),
-        Field::new("meta/episodes/chunk_index", DataType::Int64, false),
-        Field::new("meta/episodes/file_index", DataType::Int64, false),
-        Field::new("randomization", DataType::Utf8, false),
-        Field::new("scale", DataType::Float64, false),
-    ];
-    let n = idx.len();
-    let tasks_list = {
-        let mut b = arrow::array::ListBuilder::new(arrow::array::StringBuilder::new());
-        for _ in 0..n {
-            b.values().append_value(TASK);
-            b.append(true);
-        }
-        b.finish()
-    };
-    let mut cols: Vec<ArrayRef> = vec![
-        Arc::new(Int64Array::from(idx)),
-        Arc::new(Int64Array::from(len)),
-        Arc::new(tasks_list),
-        Arc::new(Int64Array::from(chunk)),
-        Arc::new(Int64Array::from(file)),
-        Arc::new(Int64Array::from(from)),
-        Arc::new(Int64Array::from(to)),
-        Arc::new(Int64Array::from(vec![0i64; n])),
-        Arc::new(Int64Array::from(vec![0i64; n])),
-        Arc::new(StringArray::from(params)),
-        Arc::new(Float64Array::from(scale)),
-    ];
-    for (name, rows) in stats_cols {
-        fields.push(Field::new(
-            name,
-            DataType::List(Arc::new(Field::new("item", DataType::Float64, true))),
-            false,
-        ));
-        cols.push(list_f64(rows));
-    }
-    let batch = RecordBatch::try_new(Arc::new(Schema::new(fields)), cols)
-        .map_err(|e| DataError::Invalid(e.to_string()))?;
-    write_parquet(&out.join(episodes_path(0, 0)), &batch)
-}
-
-fn write_text(path: &Path, text: &str) -> Result<()> {
-    Ok(drdp_run::atomic::write_file(path, text.as_bytes())?)
-}
-
-/// Checks a dataset folder: every file readable, counts match the metadata, indices
-/// contiguous, no NaN. Returns (frames, episodes) or the first problem found.
+/// Checks a dataset folder: every file readable and unchanged since it was committed, counts
+/// match the metadata, indices contiguous, no NaN. Returns (frames, episodes) or the first
+/// problem found.
 pub fn verify(out: &Path) -> Result<(u64, i64)> {
     let manifest = read_manifest(out)?.ok_or_else(|| {
         file_err(
-            &out.join("manifest.json"),
+            &out.join(MANIFEST_FILE),
             "missing: not a drdp dataset (or collection never started)",
         )
     })?;
     if !manifest.complete {
         return Err(file_err(
-            &out.join("manifest.json"),
+            &out.join(MANIFEST_FILE),
             "the collection is incomplete: rerun the same `drdp collect` command to finish it",
         ));
     }
+    let mut next = Position::default();
+    for s in &manifest.shards {
+        verify_shard(out, s, &mut next)?;
+    }
+    verify_meta(out, next)?;
+    Ok((next.index as u64, next.episode))
+}
+
+/// Where the next shard must start: its first row index and episode.
+#[derive(Debug, Default, Clone, Copy)]
+struct Position {
+    index: i64,
+    episode: i64,
+}
+
+fn verify_shard(out: &Path, s: &ShardRecord, next: &mut Position) -> Result<()> {
+    let path = out.join(s.data_path());
+    // Bytes first: a flipped bit inside a float column reads back as a valid number.
+    if let Some(want) = &s.sha256 {
+        let got = sha256_of(&path)?;
+        if &got != want {
+            return Err(file_err(
+                &path,
+                format!(
+                    "its contents changed since it was written (SHA-256 {}…, the manifest says {}…); the file is corrupt: delete it and its manifest entry, or collect again",
+                    &got[..12],
+                    &want[..12.min(want.len())]
+                ),
+            ));
+        }
+    }
+    let b = read_parquet(&path, None)?;
+    if b.num_rows() as u64 != s.transitions {
+        return Err(file_err(
+            &path,
+            format!(
+                "has {} rows, the manifest says {}",
+                b.num_rows(),
+                s.transitions
+            ),
+        ));
+    }
+    let index = i64_col(&b, "index", &path)?;
+    for (r, &i) in index.iter().enumerate() {
+        if i != next.index + r as i64 {
+            return Err(file_err(
+                &path,
+                format!(
+                    "row {r}: index {i}, expected {} (not contiguous)",
+                    next.index + r as i64
+                ),
+            ));
+        }
+    }
+    let ep = i64_col(&b, "episode_index", &path)?;
+    let frame = i64_col(&b, "frame_index", &path)?;
+    let mut r = 0usize;
+    for (k, &l) in s.episode_lengths.iter().enumerate() {
+        for f in 0..l as usize {
+            if ep[r] != next.episode + k as i64 || frame[r] != f as i64 {
+                return Err(file_err(
+                    &path,
+                    format!(
+                        "row {r}: episode {} frame {}, expected episode {} frame {f}",
+                        ep[r],
+                        frame[r],
+                        next.episode + k as i64
+                    ),
+                ));
+            }
+            r += 1;
+        }
+    }
+    for (name, _) in VECTOR_FEATURES {
+        let v = f32_list(&b, name, &path)?;
+        if let Some(p) = v.iter().position(|x| !x.is_finite()) {
+            return Err(file_err(
+                &path,
+                format!(
+                    "column `{name}` has a NaN or infinite value at row {}",
+                    p / (v.len() / b.num_rows().max(1))
+                ),
+            ));
+        }
+    }
+    let done = bool_col(&b, "next.done", &path)?;
+    let mut end = 0usize;
+    for &l in &s.episode_lengths {
+        end += l as usize;
+        if !done[end - 1] {
+            return Err(file_err(
+                &path,
+                format!("episode ending at row {} is not marked done", end - 1),
+            ));
+        }
+    }
+    next.index += s.transitions as i64;
+    next.episode += s.episodes;
+    Ok(())
+}
+
+/// The metadata files against the data: totals in info.json, one episodes row per episode,
+/// readable tasks and stats.
+fn verify_meta(out: &Path, data: Position) -> Result<()> {
     let info_path = out.join("meta/info.json");
     let info: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(&info_path).map_err(|e| file_err(&info_path, e))?,
     )
     .map_err(|e| file_err(&info_path, e))?;
-    let mut next_index = 0i64;
-    let mut next_episode = 0i64;
-    for s in &manifest.shards {
-        let path = out.join(data_path(s.chunk_index, s.file_index));
-        let b = read_parquet(&path, None)?;
-        if b.num_rows() as u64 != s.transitions {
-            return Err(file_err(
-                &path,
-                format!(
-                    "has {} rows, the manifest says {}",
-                    b.num_rows(),
-                    s.transitions
-                ),
-            ));
-        }
-        let index = i64_col(&b, "index", &path)?;
-        let ep = i64_col(&b, "episode_index", &path)?;
-        let frame = i64_col(&b, "frame_index", &path)?;
-        for (r, &i) in index.iter().enumerate() {
-            if i != next_index + r as i64 {
-                return Err(file_err(
-                    &path,
-                    format!(
-                        "row {r}: index {i}, expected {} (not contiguous)",
-                        next_index + r as i64
-                    ),
-                ));
-            }
-        }
-        let mut r = 0usize;
-        for (k, &l) in s.episode_lengths.iter().enumerate() {
-            for f in 0..l as usize {
-                if ep[r] != next_episode + k as i64 || frame[r] != f as i64 {
-                    return Err(file_err(
-                        &path,
-                        format!(
-                            "row {r}: episode {} frame {}, expected episode {} frame {f}",
-                            ep[r],
-                            frame[r],
-                            next_episode + k as i64
-                        ),
-                    ));
-                }
-                r += 1;
-            }
-        }
-        for (name, _) in VECTOR_FEATURES {
-            let v = f32_list(&b, name, &path)?;
-            if let Some(p) = v.iter().position(|x| !x.is_finite()) {
-                return Err(file_err(
-                    &path,
-                    format!(
-                        "column `{name}` has a NaN or infinite value at row {}",
-                        p / (v.len() / b.num_rows().max(1))
-                    ),
-                ));
-            }
-        }
-        let done = bool_col(&b, "next.done", &path)?;
-        let mut end = 0usize;
-        for &l in &s.episode_lengths {
-            end += l as usize;
-            if !done[end - 1] {
-                return Err(file_err(
-                    &path,
-                    format!("episode ending at row {} is not marked done", end - 1),
-                ));
-            }
-        }
-        next_index += s.transitions as i64;
-        next_episode += s.episodes;
-    }
     let want = |key: &str, got: i64| -> Result<()> {
         match info.get(key).and_then(|v| v.as_i64()) {
             Some(v) if v == got => Ok(()),
@@ -345,16 +145,17 @@ pub fn verify(out: &Path) -> Result<(u64, i64)> {
             )),
         }
     };
-    want("total_frames", next_index)?;
-    want("total_episodes", next_episode)?;
+    want("total_frames", data.index)?;
+    want("total_episodes", data.episode)?;
     let ep_path = out.join(episodes_path(0, 0));
     let eb = read_parquet(&ep_path, Some(&["episode_index", "length"]))?;
-    if eb.num_rows() as i64 != next_episode {
+    if eb.num_rows() as i64 != data.episode {
         return Err(file_err(
             &ep_path,
             format!(
-                "has {} episodes, the data holds {next_episode}",
-                eb.num_rows()
+                "has {} episodes, the data holds {}",
+                eb.num_rows(),
+                data.episode
             ),
         ));
     }
@@ -364,5 +165,5 @@ pub fn verify(out: &Path) -> Result<(u64, i64)> {
         &std::fs::read_to_string(&stats_path).map_err(|e| file_err(&stats_path, e))?,
     )
     .map_err(|e| file_err(&stats_path, format!("malformed: {e}")))?;
-    Ok((next_index as u64, next_episode))
+    Ok(())
 }

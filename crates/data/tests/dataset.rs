@@ -194,6 +194,30 @@ fn verify_catches_corruption() {
     assert!(e.contains("total_frames"), "{e}");
     std::fs::write(&info_path, &info).unwrap();
     assert!(verify(&out).is_ok());
+    // Bytes flipped in the middle of the file, inside its float data: the file still parses
+    // and every value is finite, so only the hash the manifest recorded at commit shows it.
+    let mut flipped = bytes.clone();
+    let mid = flipped.len() / 2;
+    for b in &mut flipped[mid..mid + 4] {
+        *b ^= 0x01;
+    }
+    std::fs::write(&f, &flipped).unwrap();
+    let e = verify(&out).unwrap_err().to_string();
+    assert!(
+        e.contains("file-001.parquet") && e.contains("contents changed"),
+        "{e}"
+    );
+    let unhashed = |out: &Path| {
+        let mut m = read_manifest(out).unwrap().unwrap();
+        m.shards.iter_mut().for_each(|s| s.sha256 = None);
+        drdp_data::manifest::write_manifest(out, &m).unwrap();
+    };
+    unhashed(&out);
+    assert!(
+        verify(&out).is_ok(),
+        "without the hash (a dataset from before it) the flip goes unseen"
+    );
+    std::fs::write(&f, &bytes).unwrap();
     // A NaN in the data (rewrite a file through the library with one value poisoned).
     let mut batch = drdp_data::files::read_parquet(&f, None).unwrap();
     let state = drdp_data::files::f32_list(&batch, "observation.state", &f).unwrap();
