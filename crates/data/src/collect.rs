@@ -11,7 +11,9 @@ use crate::schema::{data_path, CHUNK_SIZE, FPS};
 use crate::{file_err, DataError, Result};
 use drdp_sim::env::episode_seed;
 use drdp_sim::init_state::InitStateSource;
-use drdp_sim::{BatchPolicy, EnvShared, SimConfig, VecEnv, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
+use drdp_sim::{
+    BatchPolicy, EnvShared, ObsLayout, SimConfig, VecEnv, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM,
+};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
@@ -154,7 +156,7 @@ fn run_shard(
             ep.action
                 .extend_from_slice(&actions[e * ACTION_DIM..(e + 1) * ACTION_DIM]);
             ep.command
-                .extend_from_slice(&obs[e * OBS_DIM + 41..e * OBS_DIM + 44]);
+                .extend_from_slice(&obs[e * OBS_DIM..(e + 1) * OBS_DIM][ObsLayout::COMMAND]);
             ep.reward.push(venv.reward[e]);
             ep.terminated.push(venv.terminated[e] == 1);
             ep.timeout.push(venv.timed_out[e] == 1);

@@ -7,7 +7,7 @@ use crate::model::Denoiser;
 use crate::schedule::{ddim_step_from_x0, x0_and_eps, Prediction, Schedule, Spacing};
 use crate::trainer::{Normalizers, TrainConfig, Trainer};
 use drdp_run::atomic::Commit;
-use drdp_sim::{BatchPolicy, ACTION_DIM, OBS_DIM};
+use drdp_sim::{BatchPolicy, ObsLayout, ACTION_DIM, OBS_DIM};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -220,7 +220,7 @@ impl BatchPolicy for DpPolicy {
                 for f in &self.history[e] {
                     ob.extend_from_slice(f);
                 }
-                let mut c = obs[e * OBS_DIM + 41..e * OBS_DIM + 44].to_vec();
+                let mut c = obs[e * OBS_DIM..(e + 1) * OBS_DIM][ObsLayout::COMMAND].to_vec();
                 self.meta.normalizers.command.normalize(&mut c);
                 cb.extend_from_slice(&c);
             }

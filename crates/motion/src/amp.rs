@@ -14,6 +14,17 @@ use mujoco_rs::wrappers::mj_model::traits::ModelType;
 
 pub const AMP_FEATURE_DIM: usize = 57;
 
+/// The feature groups of the layout above, by name, in order.
+pub const AMP_FEATURE_GROUPS: [(&str, std::ops::Range<usize>); 7] = [
+    ("joint_pos", 0..19),
+    ("joint_vel", 19..38),
+    ("base_lin_vel", 38..41),
+    ("base_ang_vel", 41..44),
+    ("base_height", 44..45),
+    ("feet_pos", 45..51),
+    ("hands_pos", 51..57),
+];
+
 /// The vector env's feature hook for AMP: refreshes kinematics (xpos lags `mj_step` by one
 /// integration step) and writes `amp_features` above the terrain under the base.
 pub fn feature_hook(layout: H1Layout) -> drdp_sim::vec_env::FeatureHook {

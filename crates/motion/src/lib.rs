@@ -14,7 +14,7 @@ pub mod library;
 pub mod retarget;
 pub mod synth;
 
-pub use amp::{amp_features, AMP_FEATURE_DIM};
+pub use amp::{amp_features, AMP_FEATURE_DIM, AMP_FEATURE_GROUPS};
 pub use clip::Clip;
 pub use error::{MotionError, Result};
 pub use keypoints::{Keypoint, KeypointTrajectory, Track};

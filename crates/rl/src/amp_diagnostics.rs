@@ -12,15 +12,7 @@ use std::sync::Arc;
 use tch::{Kind, Tensor};
 
 /// The AMP feature groups (`drdp_motion::amp` layout), each once for s and once for s′.
-pub const GROUPS: &[(&str, Range<usize>)] = &[
-    ("joint_pos", 0..19),
-    ("joint_vel", 19..38),
-    ("base_lin_vel", 38..41),
-    ("base_ang_vel", 41..44),
-    ("base_height", 44..45),
-    ("feet_pos", 45..51),
-    ("hands_pos", 51..57),
-];
+pub const GROUPS: &[(&str, Range<usize>)] = &drdp_motion::AMP_FEATURE_GROUPS;
 
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct GroupStat {

@@ -1,7 +1,7 @@
 //! drdp-rl: the AMP expert — PPO (rsl_rl-style) with an adversarial motion prior.
 //!
 //! - `networks`: actor, critic, discriminator (PyTorch-style parameter names).
-//! - `ppo`, `amp`, `gae`: the maths, as pure functions with hand-checked tests.
+//! - `ppo`, `amp`, `gae`, `reward`: the maths, as pure functions with hand-checked tests.
 //! - `normalizer`: observation statistics with savable state (the optimizer is `drdp_nn::Adam`).
 //! - `config`, `runner`, `checkpoint`, `policy`: the training loop, its files, and the
 //!   trained actor as a `BatchPolicy`.
@@ -15,6 +15,7 @@ pub mod networks;
 pub mod normalizer;
 pub mod policy;
 pub mod ppo;
+pub mod reward;
 pub mod runner;
 pub mod storage;
 

@@ -383,9 +383,7 @@ impl Runner {
     pub fn iterate(&mut self) -> IterationStats {
         let t0 = Instant::now();
         let n = self.cfg.ppo.num_envs;
-        let gamma = self.cfg.ppo.gamma as f32;
-        let lerp = self.cfg.amp.task_lerp as f32;
-        let scale = self.cfg.ppo.reward_scale as f32;
+        let mix = crate::reward::RewardMix::of(&self.cfg);
         self.storage.clear();
         // Rollout: one libtorch thread, so OpenMP workers do not spin on the env cores.
         tch::set_num_threads(1);
@@ -440,20 +438,9 @@ impl Runner {
             let mut timeouts = Vec::new();
             for e in 0..n {
                 let t = &self.venv.reward_terms[e * nt..(e + 1) * nt];
-                let task = t[0] + t[1];
-                let reg: f32 = t[2..].iter().sum();
-                let mixed = if self.cfg.amp.enabled {
-                    (1.0 - lerp) * style[e] + lerp * task
-                } else {
-                    task
-                };
-                let total = mixed + reg;
-                rewards[e] = scale
-                    * if self.cfg.ppo.only_positive_rewards {
-                        total.max(0.0)
-                    } else {
-                        total
-                    };
+                let terms = drdp_sim::RewardTerms::from_slice(t);
+                let task = terms.task();
+                rewards[e] = mix.step(&terms, style[e]);
                 for (s, v) in term_sums.iter_mut().zip(t) {
                     *s += *v as f64;
                 }
@@ -466,8 +453,11 @@ impl Runner {
                     self.venv.timed_out[e],
                 );
                 let src = if term == 1 || tout == 1 { tp } else { p };
-                let cmd = &src[6 + 41..6 + 43];
-                track_sum += ((src[0] - cmd[0]) as f64).hypot((src[1] - cmd[1]) as f64);
+                let (vel, cmd) = (
+                    &src[drdp_sim::PrivilegedLayout::BASE_LIN_VEL],
+                    &src[drdp_sim::PrivilegedLayout::COMMAND],
+                );
+                track_sum += ((vel[0] - cmd[0]) as f64).hypot((vel[1] - cmd[1]) as f64);
                 dones[e] = (term == 1 || tout == 1) as u8;
                 if tout == 1 {
                     timeouts.push(e);
@@ -485,7 +475,7 @@ impl Runner {
                 self.critic_norm.apply(&mut tp);
                 let v = self.learner.values(&tp);
                 for (k, &e) in timeouts.iter().enumerate() {
-                    rewards[e] += gamma * v[k];
+                    rewards[e] = mix.bootstrapped(rewards[e], v[k]);
                 }
             }
             for e in 0..n {
@@ -515,7 +505,7 @@ impl Runner {
         self.critic_norm.apply(&mut last);
         let last_values = self.learner.values(&last);
         self.storage
-            .compute_returns(&last_values, gamma, self.cfg.ppo.lambda as f32);
+            .compute_returns(&last_values, mix.gamma, self.cfg.ppo.lambda as f32);
         let rollout_s = t0.elapsed().as_secs_f64();
 
         let t1 = Instant::now();

@@ -7,8 +7,9 @@ use crate::error::{Result, SimError};
 use crate::init_state::{DefaultPose, InitStateSource};
 use crate::math::{quat_from_yaw, quat_mul, quat_to_mat, roll_pitch, rotate_inverse};
 use crate::model::{build_model, Ground, H1Layout, H1Model, NUM_JOINTS, QPOS_JOINTS, QVEL_JOINTS};
+use crate::obs_layout::{ObsLayout, PrivilegedLayout};
 use crate::randomization::{EpisodeParams, InitStateParams, Kick};
-use crate::rewards::{self, NUM_REWARD_TERMS};
+use crate::rewards::{self, RewardTerms};
 use crate::terrain::Heightmap;
 use mujoco_rs::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -16,12 +17,10 @@ use rand_chacha::ChaCha8Rng;
 use std::path::Path;
 use std::sync::Arc;
 
-/// Policy observation size: projected gravity 3, q − q_default 19, q̇ 19, command 3,
-/// previous action 19.
-pub const OBS_DIM: usize = 63;
-/// Privileged (critic) observation: base linear velocity 3 + base angular velocity 3
-/// (base frame) + the policy observation.
-pub const PRIVILEGED_DIM: usize = 69;
+/// Policy observation size (layout: `ObsLayout`).
+pub const OBS_DIM: usize = ObsLayout::DIM;
+/// Privileged (critic) observation size (layout: `PrivilegedLayout`).
+pub const PRIVILEGED_DIM: usize = PrivilegedLayout::DIM;
 pub const ACTION_DIM: usize = NUM_JOINTS;
 
 /// What every environment of a vector env shares: config, compiled models, layout.
@@ -83,8 +82,8 @@ impl EnvShared {
 pub struct StepResult {
     /// Σ weighted task and regularization terms (no style reward).
     pub reward: f32,
-    /// Weighted terms in `rewards::REWARD_TERM_NAMES` order.
-    pub terms: [f32; NUM_REWARD_TERMS],
+    /// The weighted terms, by name.
+    pub terms: RewardTerms,
     /// Fell (height, tilt or base contact): a true terminal, no bootstrap.
     pub terminated: bool,
     /// Reached the episode length without falling: bootstrap the value.
@@ -499,27 +498,28 @@ impl H1Env {
             acc[j] = (qd[j] - self.last_dof_vel[j]) / dt;
         }
         let g = rotate_inverse(&r, &[0.0, 0.0, -1.0]);
-        let terms = [
-            w.tracking_lin_vel
+        let terms = RewardTerms {
+            tracking_lin_vel: w.tracking_lin_vel
                 * rewards::lin_vel_tracking([self.command[0], self.command[1]], [lin[0], lin[1]]),
-            w.tracking_ang_vel * rewards::ang_vel_tracking(self.command[2], ang[2]),
-            w.dof_pos_limits
+            tracking_ang_vel: w.tracking_ang_vel
+                * rewards::ang_vel_tracking(self.command[2], ang[2]),
+            dof_pos_limits: w.dof_pos_limits
                 * rewards::dof_pos_limit_violation(
                     q,
                     &shared.layout.joint_ranges,
                     w.soft_dof_pos_limit,
                 ),
-            w.dof_vel * rewards::squared_norm(qd),
-            w.dof_acc * rewards::squared_norm(&acc),
-            w.base_orientation * (g[0] * g[0] + g[1] * g[1]),
-            w.action_rate * self.step_action_rate,
-            w.feet_air_time * self.step_air_time,
-        ];
-        let mut out = StepResult::default();
-        for (o, t) in out.terms.iter_mut().zip(terms) {
-            *o = t as f32;
-        }
-        out.reward = terms.iter().sum::<f64>() as f32;
+            dof_vel: w.dof_vel * rewards::squared_norm(qd),
+            dof_acc: w.dof_acc * rewards::squared_norm(&acc),
+            base_orientation: w.base_orientation * (g[0] * g[0] + g[1] * g[1]),
+            action_rate: w.action_rate * self.step_action_rate,
+            feet_air_time: w.feet_air_time * self.step_air_time,
+        };
+        let mut out = StepResult {
+            reward: terms.total() as f32,
+            terms: terms.map(|t| t as f32),
+            ..StepResult::default()
+        };
         out.terminated = self.fell();
         out.timed_out = !out.terminated && self.step >= self.episode_steps;
         out
@@ -607,23 +607,36 @@ impl H1Env {
         let qpos = self.data.qpos();
         let qvel = self.data.qvel();
         let q0 = &self.shared.cfg.control.default_joint_pos_rad;
-        let mut i = 0;
-        let mut put = |v: f64| {
-            obs[i] = v as f32;
-            i += 1;
+        let put = |seg: &mut [f32], v: &mut dyn Iterator<Item = f64>| {
+            seg.iter_mut().zip(v).for_each(|(o, v)| *o = v as f32);
         };
-        g.iter().for_each(|&v| put(v));
-        (0..NUM_JOINTS).for_each(|j| put(qpos[QPOS_JOINTS + j] - q0[j]));
-        (0..NUM_JOINTS).for_each(|j| put(qvel[QVEL_JOINTS + j]));
-        self.command.iter().for_each(|&v| put(v));
-        self.last_action.iter().for_each(|&v| put(v as f64));
-        debug_assert_eq!(i, OBS_DIM);
+        put(&mut obs[ObsLayout::GRAVITY], &mut g.iter().copied());
+        put(
+            &mut obs[ObsLayout::JOINT_POS],
+            &mut (0..NUM_JOINTS).map(|j| qpos[QPOS_JOINTS + j] - q0[j]),
+        );
+        put(
+            &mut obs[ObsLayout::JOINT_VEL],
+            &mut (0..NUM_JOINTS).map(|j| qvel[QVEL_JOINTS + j]),
+        );
+        put(
+            &mut obs[ObsLayout::COMMAND],
+            &mut self.command.iter().copied(),
+        );
+        put(
+            &mut obs[ObsLayout::PREV_ACTION],
+            &mut self.last_action.iter().map(|&v| v as f64),
+        );
         let (lin, ang) = self.base_velocity_local();
-        for a in 0..3 {
-            privileged[a] = lin[a] as f32;
-            privileged[3 + a] = ang[a] as f32;
-        }
-        privileged[6..].copy_from_slice(&obs[..OBS_DIM]);
+        put(
+            &mut privileged[PrivilegedLayout::BASE_LIN_VEL],
+            &mut lin.iter().copied(),
+        );
+        put(
+            &mut privileged[PrivilegedLayout::BASE_ANG_VEL],
+            &mut ang.iter().copied(),
+        );
+        privileged[PrivilegedLayout::POLICY_OBS].copy_from_slice(&obs[..OBS_DIM]);
     }
 
     pub fn params(&self) -> &EpisodeParams {

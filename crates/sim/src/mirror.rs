@@ -15,6 +15,7 @@
 //! (the physics test drives two H1s with mirrored actions and bounds the difference).
 use crate::env::{ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
 use crate::model::NUM_JOINTS;
+use crate::obs_layout::{ObsLayout, PrivilegedLayout};
 
 /// `out[i] = sign[i] · x[index[i]]`, row by row.
 #[derive(Debug, Clone, PartialEq)]
@@ -102,14 +103,14 @@ pub fn observation() -> SignedPermutation {
         index: Vec::with_capacity(OBS_DIM),
         sign: Vec::with_capacity(OBS_DIM),
     };
-    m.extend(&SignedPermutation::vector3(false), 0);
-    m.extend(&j, 3);
-    m.extend(&j, 3 + NUM_JOINTS);
-    let c = 3 + 2 * NUM_JOINTS;
+    m.extend(&SignedPermutation::vector3(false), ObsLayout::GRAVITY.start);
+    m.extend(&j, ObsLayout::JOINT_POS.start);
+    m.extend(&j, ObsLayout::JOINT_VEL.start);
+    let c = ObsLayout::COMMAND.start;
     m.push(c, 1.0);
     m.push(c + 1, -1.0);
     m.push(c + 2, -1.0);
-    m.extend(&j, c + 3);
+    m.extend(&j, ObsLayout::PREV_ACTION.start);
     debug_assert_eq!(m.dim(), OBS_DIM);
     m
 }
@@ -121,9 +122,15 @@ pub fn privileged() -> SignedPermutation {
         index: Vec::with_capacity(PRIVILEGED_DIM),
         sign: Vec::with_capacity(PRIVILEGED_DIM),
     };
-    m.extend(&SignedPermutation::vector3(false), 0);
-    m.extend(&SignedPermutation::vector3(true), 3);
-    m.extend(&observation(), 6);
+    m.extend(
+        &SignedPermutation::vector3(false),
+        PrivilegedLayout::BASE_LIN_VEL.start,
+    );
+    m.extend(
+        &SignedPermutation::vector3(true),
+        PrivilegedLayout::BASE_ANG_VEL.start,
+    );
+    m.extend(&observation(), PrivilegedLayout::POLICY_OBS.start);
     debug_assert_eq!(m.dim(), PRIVILEGED_DIM);
     m
 }

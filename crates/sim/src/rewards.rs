@@ -1,9 +1,25 @@
 //! Task and regularization reward terms (SPEC §3), as pure functions of the state. Each term
 //! is returned separately so trainers can log them; `env` weights and sums them.
 
-/// Order of `RewardTerms::values` and of the vector env's `reward_terms` buffer.
-/// The first six are SPEC §3's; `action_rate` and `feet_air_time` are borrowed from legged_gym
-/// (SPEC §3 allows public recipes when the expert does not learn) and weigh 0 by default.
+/// One step's reward terms, weighted, by name. The first six are SPEC §3's; `action_rate` and
+/// `feet_air_time` are borrowed from legged_gym (SPEC §3 allows public recipes when the expert
+/// does not learn) and weigh 0 by default. The two tracking terms are the task reward (which
+/// AMP blends with the style reward); the rest regularize. `T` is f64 while the env computes
+/// them, f32 in the vector env's buffers.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RewardTerms<T = f32> {
+    pub tracking_lin_vel: T,
+    pub tracking_ang_vel: T,
+    pub dof_pos_limits: T,
+    pub dof_vel: T,
+    pub dof_acc: T,
+    pub base_orientation: T,
+    pub action_rate: T,
+    pub feet_air_time: T,
+}
+
+/// The names of `RewardTerms`' fields, in the order of `to_array` and of the vector env's
+/// `reward_terms` buffer (and the config's `[env.rewards]` keys).
 pub const REWARD_TERM_NAMES: [&str; 8] = [
     "tracking_lin_vel",
     "tracking_ang_vel",
@@ -15,6 +31,65 @@ pub const REWARD_TERM_NAMES: [&str; 8] = [
     "feet_air_time",
 ];
 pub const NUM_REWARD_TERMS: usize = REWARD_TERM_NAMES.len();
+
+impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
+    /// In `REWARD_TERM_NAMES` order.
+    pub fn to_array(&self) -> [T; NUM_REWARD_TERMS] {
+        [
+            self.tracking_lin_vel,
+            self.tracking_ang_vel,
+            self.dof_pos_limits,
+            self.dof_vel,
+            self.dof_acc,
+            self.base_orientation,
+            self.action_rate,
+            self.feet_air_time,
+        ]
+    }
+
+    /// From values in `REWARD_TERM_NAMES` order.
+    pub fn from_slice(v: &[T]) -> RewardTerms<T> {
+        assert_eq!(v.len(), NUM_REWARD_TERMS, "reward terms");
+        RewardTerms {
+            tracking_lin_vel: v[0],
+            tracking_ang_vel: v[1],
+            dof_pos_limits: v[2],
+            dof_vel: v[3],
+            dof_acc: v[4],
+            base_orientation: v[5],
+            action_rate: v[6],
+            feet_air_time: v[7],
+        }
+    }
+
+    pub fn map<U>(&self, f: impl Fn(T) -> U) -> RewardTerms<U> {
+        RewardTerms {
+            tracking_lin_vel: f(self.tracking_lin_vel),
+            tracking_ang_vel: f(self.tracking_ang_vel),
+            dof_pos_limits: f(self.dof_pos_limits),
+            dof_vel: f(self.dof_vel),
+            dof_acc: f(self.dof_acc),
+            base_orientation: f(self.base_orientation),
+            action_rate: f(self.action_rate),
+            feet_air_time: f(self.feet_air_time),
+        }
+    }
+
+    /// The task reward: velocity tracking, linear plus yaw.
+    pub fn task(&self) -> T {
+        self.tracking_lin_vel + self.tracking_ang_vel
+    }
+
+    /// The regularization terms, summed in order.
+    pub fn regularization(&self) -> T {
+        self.to_array()[2..].iter().copied().sum()
+    }
+
+    /// Every term, summed in order (the env's reward without style).
+    pub fn total(&self) -> T {
+        self.to_array().iter().copied().sum()
+    }
+}
 
 /// exp(−‖v̂_xy − v_xy‖): paper eq. 1, linear part (unweighted).
 pub fn lin_vel_tracking(cmd_xy: [f64; 2], vel_xy: [f64; 2]) -> f64 {

@@ -221,7 +221,7 @@ impl VecEnv {
         for (i, (r, ended)) in results.into_iter().enumerate() {
             self.reward[i] = r.reward;
             self.reward_terms[i * NUM_REWARD_TERMS..(i + 1) * NUM_REWARD_TERMS]
-                .copy_from_slice(&r.terms);
+                .copy_from_slice(&r.terms.to_array());
             self.terminated[i] = r.terminated as u8;
             self.timed_out[i] = r.timed_out as u8;
             if let Some(p) = ended {
