@@ -6,7 +6,7 @@ use drdp_diffusion::model::{Denoiser, ModelConfig};
 use drdp_diffusion::schedule::{BetaSchedule, Schedule};
 use serde_json::json;
 use std::time::Instant;
-use tch::nn::{self, OptimizerConfig};
+use tch::nn;
 use tch::{Device, Kind, Tensor};
 
 #[derive(Subcommand)]
@@ -155,59 +155,15 @@ pub fn run(cmd: DpCommand) -> Result<()> {
     }
 }
 
-/// The metrics so far on disk, then the EMA policy and the resumable trainer state, as one
-/// commit (the four files are always of the same step).
-fn checkpoint(
-    trainer: &drdp_diffusion::trainer::Trainer,
-    metrics: &mut drdp_run::metrics::MetricsLog,
-    out: &std::path::Path,
-) -> Result<()> {
-    metrics.flush()?;
-    let mut commit = drdp_run::atomic::Commit::new(out)?;
-    drdp_diffusion::policy::add_checkpoint(trainer, &mut commit)?;
-    trainer.add_state(&mut commit)?;
-    commit.finish()?;
-    Ok(())
-}
-
 fn train(a: TrainArgs) -> Result<()> {
+    use drdp_diffusion::runner::{Event, Outcome, RunOptions, Runner};
     use drdp_diffusion::trainer::{TrainConfig, Trainer};
     anyhow::ensure!(
         !a.dataset.is_empty(),
         "--dataset: give at least one dataset folder"
     );
     let mut cfg = match &a.config {
-        Some(p) => {
-            let text =
-                std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-            // The file's own keys, to tell a `steps` it sets from the default.
-            let (cfg, steps_set) = if p.extension().is_some_and(|x| x == "json") {
-                let cfg = serde_json::from_str::<TrainConfig>(&text)
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
-                let keys =
-                    serde_json::from_str::<serde_json::Map<String, serde_json::Value>>(&text)?;
-                (cfg, keys.contains_key("steps"))
-            } else {
-                let cfg = toml::from_str::<TrainConfig>(&text).map_err(|e| {
-                    anyhow::anyhow!(
-                        "{}: {}",
-                        p.display(),
-                        e.to_string().trim().replace('\n', " ")
-                    )
-                })?;
-                (
-                    cfg,
-                    toml::from_str::<toml::Table>(&text)?.contains_key("steps"),
-                )
-            };
-            // `steps` beside `epochs` would be silently ignored: refuse it instead.
-            anyhow::ensure!(
-                !(cfg.epochs > 0.0 && steps_set),
-                "{}: `steps` and `epochs` are both set; `epochs` decides the steps, so remove `steps`",
-                p.display()
-            );
-            cfg
-        }
+        Some(p) => TrainConfig::from_file(p).map_err(anyhow::Error::msg)?,
         None => TrainConfig::default(),
     };
     cfg.seed = a.seed;
@@ -242,7 +198,7 @@ fn train(a: TrainArgs) -> Result<()> {
     if device != tch::Device::Cpu {
         eprintln!("training on {device:?}");
     }
-    let mut trainer = Trainer::with_device(cfg, data, device)?;
+    let trainer = Trainer::with_device(cfg, data, device)?;
     // With `epochs`, the trainer fixed the steps from the dataset's size.
     let cfg = trainer.cfg.clone();
     if cfg.epochs > 0.0 {
@@ -251,31 +207,22 @@ fn train(a: TrainArgs) -> Result<()> {
             cfg.epochs, cfg.batch, cfg.steps
         );
     }
-    let _lock = drdp_run::RunLock::acquire(&a.out, "drdp dp train")?;
-    let metrics_path = a.out.join(drdp_run::metrics::METRICS_FILE);
-    let mut losses = Vec::new();
-    let mut metrics = if Trainer::has_state(&a.out) {
-        anyhow::ensure!(
-            a.resume,
-            "{} already holds a training run; pass --resume to continue it, or use another --out",
-            a.out.display()
+    let mut runner = Runner::open(
+        trainer,
+        RunOptions {
+            out: a.out.clone(),
+            resume: a.resume,
+            checkpoint_every: a.checkpoint_every,
+            eval_every: a.eval_every,
+        },
+    )?;
+    if runner.trainer().step > 0 {
+        eprintln!(
+            "resuming {} at step {}",
+            a.out.display(),
+            runner.trainer().step
         );
-        trainer.load_state(&a.out)?;
-        // Keep the metrics of the steps the checkpoint covers; later lines are redone.
-        let (log, kept) = drdp_run::metrics::MetricsLog::resume(&metrics_path, |v| {
-            v["step"].as_u64().unwrap_or(u64::MAX) <= trainer.step
-        })?;
-        losses.extend(
-            kept.iter()
-                .filter_map(|v| Some((v["step"].as_u64()? as f64, v["loss"].as_f64()?))),
-        );
-        eprintln!("resuming {} at step {}", a.out.display(), trainer.step);
-        log
-    } else {
-        // A fresh run; an old completion marker must not survive it.
-        drdp_run::marker::clear(&a.out, drdp_run::marker::TRAIN_DONE)?;
-        drdp_run::metrics::MetricsLog::fresh(&metrics_path)?
-    };
+    }
     let bar = indicatif::ProgressBar::new(cfg.steps);
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -283,70 +230,54 @@ fn train(a: TrainArgs) -> Result<()> {
         )
         .expect("template"),
     );
-    bar.set_position(trainer.step);
-    let t0 = Instant::now();
-    let first = trainer.step + 1;
+    bar.set_position(runner.trainer().step);
+    let target = drdp_eval::Target::parse(&a.eval_target)?;
+    let mut evaluate = |out: &std::path::Path, _step: u64| -> std::result::Result<_, String> {
+        let mut policy = drdp_diffusion::policy::DpPolicy::load(out, a.eval_ddim_steps, 1, 0)
+            .map_err(|e| e.to_string())?;
+        let r = drdp_eval::evaluate(
+            &mut policy,
+            target,
+            a.eval_envs,
+            0,
+            a.threads.max(1) as usize,
+            &drdp_sim::default_assets_dir(),
+        )
+        .map_err(|e| e.to_string())?;
+        tch::set_num_threads(a.threads);
+        let fields = json!({"eval_target": target.name(), "eval_success_rate": r.metrics.success_rate, "eval_tracking": r.metrics.tracking, "eval_smoothness": r.metrics.smoothness});
+        Ok(fields.as_object().expect("an object").clone())
+    };
     crate::signals::catch_term();
-    for step in first..=cfg.steps {
-        if crate::signals::terminated() {
-            // Preempted or out of time: keep every step done so far, then stop.
-            checkpoint(&trainer, &mut metrics, &a.out)?;
-            bar.abandon();
-            anyhow::bail!(
-                "stopped by SIGTERM after step {}; checkpoint saved in {} (rerun with --resume to continue)",
-                trainer.step,
-                a.out.display()
-            );
-        }
-        let loss = trainer.train_step();
-        anyhow::ensure!(
-            loss.is_finite(),
-            "the loss became {loss} at step {step}; the last checkpoint in {} is kept",
-            a.out.display()
-        );
-        losses.push((step as f64, loss));
-        let done = (step - first + 1) as f64;
-        metrics.append(&json!({"step": step, "loss": loss, "samples_per_s": done * cfg.batch as f64 / t0.elapsed().as_secs_f64()}))?;
-        bar.set_position(step);
-        bar.set_message(format!("loss {loss:.4}"));
-        let evaluate = a.eval_every > 0 && step % a.eval_every == 0;
-        if step % a.checkpoint_every == 0 || step == cfg.steps || evaluate {
-            checkpoint(&trainer, &mut metrics, &a.out)?;
-        }
-        if evaluate {
-            let target = drdp_eval::Target::parse(&a.eval_target)?;
-            let mut policy =
-                drdp_diffusion::policy::DpPolicy::load(&a.out, a.eval_ddim_steps, 1, 0)?;
-            let r = drdp_eval::evaluate(
-                &mut policy,
-                target,
-                a.eval_envs,
-                0,
-                a.threads.max(1) as usize,
-                &drdp_sim::default_assets_dir(),
-            )?;
-            tch::set_num_threads(a.threads);
-            metrics.append(&json!({"step": step, "eval_target": target.name(), "eval_success_rate": r.metrics.success_rate, "eval_tracking": r.metrics.tracking, "eval_smoothness": r.metrics.smoothness}))?;
-            bar.println(format!(
+    let outcome = runner.run(
+        &mut evaluate,
+        &crate::signals::terminated,
+        &mut |ev| match ev {
+            Event::Step { step, loss } => {
+                bar.set_position(step);
+                bar.set_message(format!("loss {loss:.4}"));
+            }
+            Event::Evaluated { step, fields } => bar.println(format!(
                 "step {step}: {} success {:.2}, tracking {:.3} m/s, smoothness {:.1}",
                 target.name(),
-                r.metrics.success_rate,
-                r.metrics.tracking,
-                r.metrics.smoothness
-            ));
-        }
+                fields["eval_success_rate"].as_f64().unwrap_or(f64::NAN),
+                fields["eval_tracking"].as_f64().unwrap_or(f64::NAN),
+                fields["eval_smoothness"].as_f64().unwrap_or(f64::NAN)
+            )),
+        },
+    )?;
+    if let Outcome::Stopped { step } = outcome {
+        bar.abandon();
+        anyhow::bail!(
+            "stopped by SIGTERM after step {step}; checkpoint saved in {} (rerun with --resume to continue)",
+            a.out.display()
+        );
     }
     bar.finish();
-    // The study's completion marker: the last step's checkpoint is on disk.
-    drdp_run::marker::set(
-        &a.out,
-        drdp_run::marker::TRAIN_DONE,
-        &json!({"steps": cfg.steps, "seconds": t0.elapsed().as_secs_f64()}),
-    )?;
     let panel = crate::plot::Panel {
         title: "diffusion loss (MSE on ε)".into(),
         x_label: "step".into(),
-        series: vec![("loss".into(), losses)],
+        series: vec![("loss".into(), runner.losses().to_vec())],
     };
     crate::plot::write_panels(&a.out.join("loss_curve"), &[panel], 1)?;
     eprintln!(
@@ -384,63 +315,20 @@ fn eval(a: EvalArgs) -> Result<()> {
 }
 
 fn replay(a: ReplayArgs) -> Result<()> {
-    use drdp_sim::{BatchPolicy, ACTION_DIM, OBS_DIM};
     tch::set_num_threads(1);
     let data = drdp_data::reader::load(
         std::slice::from_ref(&a.dataset),
         &["observation.state", "action"],
     )?;
     let mut policy = drdp_diffusion::policy::DpPolicy::load(&a.checkpoint, a.ddim_steps, 1, 0)?;
-    let (obs, act) = (data.column("observation.state"), data.column("action"));
-    // Per-dimension spread of the recorded actions: the scale errors are judged against.
-    let n = data.frames() as f64;
-    let mut mean = [0.0f64; ACTION_DIM];
-    let mut var = [0.0f64; ACTION_DIM];
-    for f in act.chunks(ACTION_DIM) {
-        for j in 0..ACTION_DIM {
-            mean[j] += f[j] as f64 / n;
-        }
-    }
-    for f in act.chunks(ACTION_DIM) {
-        for j in 0..ACTION_DIM {
-            var[j] += (f[j] as f64 - mean[j]).powi(2) / n;
-        }
-    }
-    let (mut se_dp, mut se_hold, mut count) = (0.0f64, 0.0f64, 0usize);
-    let mut out = vec![0.0f32; ACTION_DIM];
-    for (k, (s, e)) in data.episodes().into_iter().take(a.episodes).enumerate() {
-        policy.reset_env(0);
-        let _ = k;
-        for t in s..e.min(s + a.steps) {
-            policy.act(&obs[t * OBS_DIM..(t + 1) * OBS_DIM], &[], &mut out);
-            let rec = &act[t * ACTION_DIM..(t + 1) * ACTION_DIM];
-            for j in 0..ACTION_DIM {
-                se_dp += ((out[j] - rec[j]) as f64).powi(2) / var[j].max(1e-12);
-                if t > s {
-                    let prev = act[(t - 1) * ACTION_DIM + j];
-                    se_hold += ((prev - rec[j]) as f64).powi(2) / var[j].max(1e-12);
-                }
-            }
-            count += 1;
-        }
-    }
-    anyhow::ensure!(count > 0, "{}: no frames to replay", a.dataset.display());
-    let k = (count * ACTION_DIM) as f64;
-    // 1.0 = as bad as always predicting the mean action; the hold baseline repeats the last
-    // recorded action (what a policy that only copies its history would do).
-    let r = json!({
-        "frames": count,
-        "normalized_mse": se_dp / k,
-        "hold_last_action_normalized_mse": se_hold / k,
-        "mean_action_normalized_mse": 1.0,
-    });
+    let r = drdp_diffusion::replay::replay(&mut policy, &data, a.episodes, a.steps)
+        .ok_or_else(|| anyhow::anyhow!("{}: no frames to replay", a.dataset.display()))?;
     if a.json {
-        println!("{r}");
+        println!("{}", serde_json::to_string(&r)?);
     } else {
         println!(
-            "{count} frames: normalized MSE {:.3} (predicting the mean: 1.0; repeating the last recorded action: {:.3})",
-            se_dp / k,
-            se_hold / k
+            "{} frames: normalized MSE {:.3} (predicting the mean: 1.0; repeating the last recorded action: {:.3})",
+            r.frames, r.normalized_mse, r.hold_last_action_normalized_mse
         );
     }
     Ok(())
@@ -553,15 +441,22 @@ fn bench(a: BenchArgs) -> Result<()> {
         let x = noise().to_kind(bf);
         drdp_diffusion::policy::ddim_sample(&model16, &sched, x, &obs16, &cmd16, &sampler)
     });
-    // Training: AdamW steps at batch `batch`, two threads.
+    // Training: the optimizer training uses (drdp_nn's AdamW with the default config's betas,
+    // weight decay and gradient clip), at batch `batch`, two threads.
     tch::set_num_threads(2);
-    let mut opt = nn::AdamW::default().build(&vs, 1e-4)?;
+    let tc = drdp_diffusion::trainer::TrainConfig::default();
+    let mut opt = drdp_nn::Adam::adamw(
+        vs.variables().into_iter().collect(),
+        tc.beta1,
+        tc.beta2,
+        tc.weight_decay,
+    );
     let b = a.batch;
     let mut model = model;
     // Training throughput with f32 products, then with the decoder's products in bf16
     // (`bf16_matmul`, the AMX path), same model and optimizer.
-    let throughput = |model: &Denoiser, opt: &mut nn::Optimizer| {
-        let step = |opt: &mut nn::Optimizer| {
+    let throughput = |model: &Denoiser, opt: &mut drdp_nn::Adam| {
+        let step = |opt: &mut drdp_nn::Adam| {
             let obs = Tensor::randn([b, cfg.n_obs, cfg.obs_dim], opts);
             let cmd = Tensor::randn([b, cfg.cmd_dim], opts);
             let noise = Tensor::randn([b, cfg.horizon, cfg.act_dim], opts);
@@ -570,7 +465,10 @@ fn bench(a: BenchArgs) -> Result<()> {
             let loss = (model.forward(&x, &t, &obs, &cmd, true) - noise)
                 .square()
                 .mean(Kind::Float);
-            opt.backward_step(&loss);
+            opt.zero_grad();
+            loss.backward();
+            opt.clip_grad_norm(tc.grad_clip);
+            opt.step(tc.learning_rate);
         };
         step(opt);
         let n = 5;

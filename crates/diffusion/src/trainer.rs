@@ -82,6 +82,38 @@ impl Default for TrainConfig {
 }
 
 impl TrainConfig {
+    /// Reads a training config (TOML, or JSON by its extension). `steps` beside `epochs` is
+    /// refused: `epochs` decides the steps, so the `steps` would be silently ignored.
+    pub fn from_file(p: &Path) -> Result<TrainConfig, String> {
+        let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+        // The file's own keys, to tell a `steps` it sets from the default.
+        let (cfg, steps_set) = if p.extension().is_some_and(|x| x == "json") {
+            let cfg = serde_json::from_str::<TrainConfig>(&text)
+                .map_err(|e| format!("{}: {e}", p.display()))?;
+            let keys = serde_json::from_str::<serde_json::Map<String, serde_json::Value>>(&text)
+                .map_err(|e| format!("{}: {e}", p.display()))?;
+            (cfg, keys.contains_key("steps"))
+        } else {
+            let cfg = toml::from_str::<TrainConfig>(&text).map_err(|e| {
+                format!(
+                    "{}: {}",
+                    p.display(),
+                    e.to_string().trim().replace('\n', " ")
+                )
+            })?;
+            let keys = toml::from_str::<toml::Table>(&text)
+                .map_err(|e| format!("{}: {e}", p.display()))?;
+            (cfg, keys.contains_key("steps"))
+        };
+        if cfg.epochs > 0.0 && steps_set {
+            return Err(format!(
+                "{}: `steps` and `epochs` are both set; `epochs` decides the steps, so remove `steps`",
+                p.display()
+            ));
+        }
+        Ok(cfg)
+    }
+
     /// Range checks, each naming the key and the allowed range.
     pub fn validate(&self) -> Result<(), String> {
         let check = |ok: bool, key: &str, want: &str| {
