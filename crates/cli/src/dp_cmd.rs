@@ -1,4 +1,5 @@
-//! `drdp dp …`: diffusion-policy tools. So far: the noise schedule and the speed benchmark.
+//! `drdp dp …`: train (around `drdp_diffusion::runner`), evaluate in the sim, replay against
+//! a dataset, and benchmark the diffusion policy; argument parsing and printing only.
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use drdp_diffusion::inference::FrozenDenoiser;

@@ -9,8 +9,8 @@ pub use crate::manifest::{read_manifest, CollectConfig, Manifest, ShardRecord};
 use crate::manifest::{sha256_of, write_manifest};
 use crate::schema::{data_path, CHUNK_SIZE, FPS};
 use crate::{file_err, DataError, Result};
-use drdp_sim::env::episode_seed;
 use drdp_sim::init_state::InitStateSource;
+use drdp_sim::seeds::{stream, stream_seed};
 use drdp_sim::{
     BatchPolicy, EnvShared, ObsLayout, SimConfig, VecEnv, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM,
 };
@@ -130,7 +130,7 @@ fn run_shard(
     let mut venv = VecEnv::new(
         Arc::clone(shared),
         n,
-        episode_seed(cfg.seed, 1 << 20, k as u64),
+        stream_seed(cfg.seed, stream::COLLECT_SHARDS, k as u64),
         cfg.threads,
     )?;
     let mut actions = vec![0.0f32; n * ACTION_DIM];

@@ -2,7 +2,7 @@
 //! 2-layer MLP per observation step, a 2-layer MLP on the command, and a sinusoidal
 //! diffusion-step embedding; pre-norm Transformer decoder layers (self-attention over the noisy
 //! action sequence, cross-attention to the memory, GELU feed-forward); a linear head
-//! predicting the noise. Parameter names follow PyTorch (`obs_encoder.0.weight`,
+//! predicting the noise ε or the clean actions x₀ (`prediction` in the training config). Parameter names follow PyTorch (`obs_encoder.0.weight`,
 //! `layers.3.cross_attn.q.weight`, …) for safetensors checkpoints.
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
@@ -241,7 +241,7 @@ impl Denoiser {
         Tensor::cat(&[obs_tokens, cmd_token, time_token], 1) + &self.memory_pos
     }
 
-    /// Predicted noise `[B, H, A]` for noisy actions `[B, H, A]` at steps `t` `[B]`, given the
+    /// The prediction (ε or x₀, per the training config) `[B, H, A]` for noisy actions `[B, H, A]` at steps `t` `[B]`, given the
     /// observation history `[B, n_obs, obs]` and the command `[B, cmd]`.
     pub fn forward(
         &self,

@@ -196,7 +196,7 @@ pub struct Trainer {
 /// noise, dropout): a function of (seed, step) alone, so a resumed run draws what an
 /// uninterrupted one would.
 fn step_seed(seed: u64, step: u64) -> u64 {
-    drdp_sim::env::episode_seed(seed, 0xD1FF, step)
+    drdp_sim::seeds::stream_seed(seed, drdp_sim::seeds::stream::DP_TRAIN_STEPS, step)
 }
 
 #[derive(Debug, thiserror::Error)]

@@ -141,7 +141,11 @@ pub const TRACKS_WITHIN_MPS: f64 = 0.05;
 /// The "best DP" is the best-tracking cell among those with at least this success.
 pub const BEST_MIN_SUCCESS: f64 = 0.9;
 
-const TARGETS: [&str; 2] = ["flat", "randomized"];
+/// The targets' names as the result rows spell them.
+const TARGETS: [&str; 2] = [
+    crate::target::Target::ALL[0].name(),
+    crate::target::Target::ALL[1].name(),
+];
 pub const PAPER_SIZES: [&str; 3] = ["500K", "2M", "8M"];
 
 fn verdict(checks: &[Check]) -> Verdict {

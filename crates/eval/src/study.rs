@@ -708,7 +708,10 @@ impl Study {
                 }
             };
             rows.push(ResultRow {
-                policy: if setup.is_some() { "dp" } else { "expert" }.into(),
+                policy: match e.policy {
+                    Evaluated::Expert => PolicyKind::Expert,
+                    Evaluated::Dp(_) => PolicyKind::Dp,
+                },
                 setup,
                 size,
                 seed,
@@ -784,11 +787,27 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), StudyError> 
     Ok(drdp_run::atomic::write_file(path, bytes)?)
 }
 
+/// Which kind of policy a result row is of. JSON: `"expert"` or `"dp"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PolicyKind {
+    Expert,
+    Dp,
+}
+
+impl PolicyKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            PolicyKind::Expert => "expert",
+            PolicyKind::Dp => "dp",
+        }
+    }
+}
+
 /// One evaluation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResultRow {
-    /// "expert" or "dp".
-    pub policy: String,
+    pub policy: PolicyKind,
     pub setup: Option<String>,
     pub size: Option<String>,
     pub seed: Option<u64>,
@@ -885,7 +904,7 @@ fn rows_csv(rows: &[ResultRow]) -> String {
     for r in rows {
         out += &format!(
             "{},{},{},{},{},{},{},{},{},{}\n",
-            r.policy,
+            r.policy.name(),
             r.setup.as_deref().unwrap_or(""),
             r.size.as_deref().unwrap_or(""),
             r.seed.map(|s| s.to_string()).unwrap_or_default(),

@@ -11,6 +11,9 @@ pub enum Target {
 }
 
 impl Target {
+    /// Both targets, in the order tables list them.
+    pub const ALL: [Target; 2] = [Target::Flat, Target::Randomized];
+
     pub fn parse(s: &str) -> Result<Target, SimError> {
         match s {
             "flat" => Ok(Target::Flat),
@@ -21,7 +24,7 @@ impl Target {
             }),
         }
     }
-    pub fn name(self) -> &'static str {
+    pub const fn name(self) -> &'static str {
         match self {
             Target::Flat => "flat",
             Target::Randomized => "randomized",

@@ -92,6 +92,18 @@ impl Default for PpoConfig {
     }
 }
 
+/// Where the AMP-feature normalizer's statistics come from. TOML: `"expert"` or `"policy"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AmpNormalizer {
+    /// Fitted once on the reference clips, then fixed.
+    Expert,
+    /// Running statistics of the policy's states. A policy that stands still then has
+    /// near-zero feature variance, every walking clip frame lands far outside ±clip and the
+    /// discriminator wins at once.
+    Policy,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AmpConfig {
@@ -119,11 +131,8 @@ pub struct AmpConfig {
     /// (s, s′) pairs per discriminator step, policy and expert each (0: the PPO minibatch
     /// size). The discriminator is ~85 % of the update's FLOPs, and it wins anyway.
     pub disc_batch: usize,
-    /// Where the AMP-feature normalizer's statistics come from: "expert" (fitted once on the
-    /// reference clips, then fixed) or "policy" (running statistics of the policy's states).
-    /// With "policy", a policy that stands still has near-zero feature variance, every
-    /// walking clip frame lands far outside ±clip and the discriminator wins at once.
-    pub normalizer: String,
+    /// Where the AMP-feature normalizer's statistics come from (see `AmpNormalizer`).
+    pub normalizer: AmpNormalizer,
     /// A floor on each AMP feature's standard deviation in the normalizer (feature units; 0:
     /// none; with `normalizer = "policy"` it holds until the running statistics replace it).
     /// The clips hold some features nearly constant (the shoulder yaws within ±0.008 rad), and
@@ -149,7 +158,7 @@ impl Default for AmpConfig {
             extra_clips: Vec::new(),
             clip_weights: None,
             disc_batch: 0,
-            normalizer: "expert".into(),
+            normalizer: AmpNormalizer::Expert,
             min_feature_std: 0.0,
             input_noise_std: 0.0,
         }
@@ -264,9 +273,6 @@ impl ExpertConfig {
         }
         if a.enabled && a.replay_size == 0 {
             return bad("amp.replay_size", "must be ≥ 1");
-        }
-        if a.normalizer != "expert" && a.normalizer != "policy" {
-            return bad("amp.normalizer", "must be \"expert\" or \"policy\"");
         }
         if !(a.min_feature_std >= 0.0 && a.min_feature_std.is_finite()) {
             return bad("amp.min_feature_std", "must be ≥ 0 (0: no floor)");

@@ -1,5 +1,6 @@
 //! The PPO objective (rsl_rl): clipped surrogate, clipped value loss, entropy bonus, and the
-//! KL-adaptive learning rate. Pure functions over tensors; the update loop is in `runner`.
+//! KL-adaptive learning rate. Pure functions over tensors; the update loop is in `learner`,
+//! the rollout around it in `runner`.
 use tch::{Kind, Tensor};
 
 pub struct PpoLoss {

@@ -10,13 +10,14 @@ use crate::checkpoint::{
     err, read_json, read_tensors, write_dir_atomically, write_json, write_tensors, CheckpointError,
     NormalizerState,
 };
+use crate::config::AmpNormalizer;
 use crate::config::{AmpConfig, ExpertConfig};
 use crate::learner::{Learner, UpdateStats};
 use crate::normalizer::Normalizer;
 use crate::policy::{ExpertPolicy, PolicyMeta};
 use crate::storage::RolloutStorage;
 use drdp_motion::{MotionLibrary, AMP_FEATURE_DIM};
-use drdp_sim::env::episode_seed;
+use drdp_sim::seeds::{stream, stream_seed};
 use drdp_sim::{EnvShared, VecEnv, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -157,6 +158,16 @@ pub fn amp_feature_normalizer(
     norm
 }
 
+/// What a rollout adds up for the log: tracking error, style and task rewards, and each
+/// weighted reward term, summed over steps and envs.
+#[derive(Debug, Default)]
+struct RolloutSums {
+    track: f64,
+    style: f64,
+    task: f64,
+    terms: Vec<f64>,
+}
+
 impl Runner {
     /// A fresh run writing into `out`.
     pub fn new(cfg: ExpertConfig, out: &Path, assets: &Path) -> Result<Runner, TrainError> {
@@ -176,7 +187,7 @@ impl Runner {
         let mut venv = VecEnv::new(
             shared,
             cfg.ppo.num_envs,
-            episode_seed(cfg.seed, 0, 0),
+            stream_seed(cfg.seed, stream::EXPERT_ENVS, 0),
             cfg.runner.env_threads,
         )?;
         if cfg.amp.enabled {
@@ -208,12 +219,12 @@ impl Runner {
             amp_norm: cfg.amp.enabled.then(|| {
                 let fit_on = library
                     .as_deref()
-                    .filter(|_| cfg.amp.normalizer == "expert");
+                    .filter(|_| cfg.amp.normalizer == AmpNormalizer::Expert);
                 amp_feature_normalizer(fit_on, &cfg.amp, clip)
             }),
             obs_norm: Normalizer::new(OBS_DIM, clip),
             critic_norm: Normalizer::new(PRIVILEGED_DIM, clip),
-            rng: ChaCha8Rng::seed_from_u64(episode_seed(cfg.seed, u64::MAX, 1)),
+            rng: ChaCha8Rng::seed_from_u64(stream_seed(cfg.seed, stream::EXPERT_RUNNER, 1)),
             out: out.to_path_buf(),
             venv,
             learner,
@@ -321,8 +332,11 @@ impl Runner {
     }
 
     fn restart_envs(&mut self) {
-        self.venv
-            .restart(episode_seed(self.cfg.seed, 0, self.iteration as u64));
+        self.venv.restart(stream_seed(
+            self.cfg.seed,
+            stream::EXPERT_ENVS,
+            self.iteration as u64,
+        ));
         self.ep_return.iter_mut().for_each(|v| *v = 0.0);
         self.ep_len.iter_mut().for_each(|v| *v = 0);
         self.recent.clear();
@@ -382,13 +396,29 @@ impl Runner {
     /// One rollout and one update.
     pub fn iterate(&mut self) -> IterationStats {
         let t0 = Instant::now();
+        let sums = self.rollout();
+        let rollout_s = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        tch::set_num_threads(self.cfg.runner.torch_threads as i32);
+        let update = self.update();
+        let update_s = t1.elapsed().as_secs_f64();
+        self.iteration += 1;
+        let steps = (self.cfg.ppo.num_envs * self.cfg.ppo.steps_per_env) as u64;
+        self.env_steps += steps;
+        self.iteration_stats(&sums, steps as f64, rollout_s, update_s, update)
+    }
+
+    /// `steps_per_env` steps of every env into the storage, then the returns (GAE).
+    fn rollout(&mut self) -> RolloutSums {
         let n = self.cfg.ppo.num_envs;
         let mix = crate::reward::RewardMix::of(&self.cfg);
         self.storage.clear();
         // Rollout: one libtorch thread, so OpenMP workers do not spin on the env cores.
         tch::set_num_threads(1);
-        let (mut track_sum, mut style_sum, mut task_sum) = (0.0f64, 0.0f64, 0.0f64);
-        let mut term_sums = vec![0.0f64; drdp_sim::rewards::NUM_REWARD_TERMS];
+        let mut sums = RolloutSums {
+            terms: vec![0.0; drdp_sim::rewards::NUM_REWARD_TERMS],
+            ..RolloutSums::default()
+        };
         let mut pair = vec![0.0f32; n * 2 * AMP_FEATURE_DIM];
         for _ in 0..self.cfg.ppo.steps_per_env {
             let obs = Self::normalized(&mut self.obs_norm, &self.venv.obs, true);
@@ -414,82 +444,20 @@ impl Runner {
             self.venv
                 .step(&out.actions)
                 .expect("action buffer has the env's size");
+            let style = self.style_rewards(&mut pair);
             let mut rewards = vec![0.0f32; n];
-            let mut style = vec![0.0f32; n];
-            if let (Some(norm), Some(rb)) = (self.amp_norm.as_mut(), self.replay.as_mut()) {
-                for (p, f) in pair
-                    .chunks_mut(2 * AMP_FEATURE_DIM)
-                    .zip(self.venv.next_features.chunks(AMP_FEATURE_DIM))
-                {
-                    p[AMP_FEATURE_DIM..].copy_from_slice(f);
-                }
-                if self.cfg.amp.normalizer == "policy" {
-                    norm.update(&self.venv.next_features);
-                }
-                norm.apply(&mut pair);
-                rb.push_rows(&pair);
-                let d = self.learner.disc_scores(&pair);
-                for e in 0..n {
-                    style[e] = style_reward(d[e]);
-                }
-            }
-            let nt = drdp_sim::rewards::NUM_REWARD_TERMS;
             let mut dones = vec![0u8; n];
             let mut timeouts = Vec::new();
             for e in 0..n {
-                let t = &self.venv.reward_terms[e * nt..(e + 1) * nt];
-                let terms = drdp_sim::RewardTerms::from_slice(t);
-                let task = terms.task();
-                rewards[e] = mix.step(&terms, style[e]);
-                for (s, v) in term_sums.iter_mut().zip(t) {
-                    *s += *v as f64;
-                }
-                style_sum += style[e] as f64;
-                task_sum += task as f64;
-                let p = &self.venv.privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM];
-                let (tp, term, tout) = (
-                    &self.venv.terminal_privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM],
-                    self.venv.terminated[e],
-                    self.venv.timed_out[e],
-                );
-                let src = if term == 1 || tout == 1 { tp } else { p };
-                let (vel, cmd) = (
-                    &src[drdp_sim::PrivilegedLayout::BASE_LIN_VEL],
-                    &src[drdp_sim::PrivilegedLayout::COMMAND],
-                );
-                track_sum += ((vel[0] - cmd[0]) as f64).hypot((vel[1] - cmd[1]) as f64);
-                dones[e] = (term == 1 || tout == 1) as u8;
-                if tout == 1 {
+                let (reward, done, timeout) = self.account_step(e, style[e], &mix, &mut sums);
+                rewards[e] = reward;
+                dones[e] = done as u8;
+                if timeout {
                     timeouts.push(e);
                 }
             }
-            // Time-outs are not failures: bootstrap with the value of the state reached.
-            if !timeouts.is_empty() {
-                let mut tp = Vec::with_capacity(timeouts.len() * PRIVILEGED_DIM);
-                for &e in &timeouts {
-                    tp.extend_from_slice(
-                        &self.venv.terminal_privileged
-                            [e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM],
-                    );
-                }
-                self.critic_norm.apply(&mut tp);
-                let v = self.learner.values(&tp);
-                for (k, &e) in timeouts.iter().enumerate() {
-                    rewards[e] = mix.bootstrapped(rewards[e], v[k]);
-                }
-            }
-            for e in 0..n {
-                self.ep_return[e] += rewards[e] as f64;
-                self.ep_len[e] += 1;
-                if dones[e] == 1 {
-                    self.recent.push_back((self.ep_return[e], self.ep_len[e]));
-                    if self.recent.len() > 100 {
-                        self.recent.pop_front();
-                    }
-                    self.ep_return[e] = 0.0;
-                    self.ep_len[e] = 0;
-                }
-            }
+            self.bootstrap_timeouts(&timeouts, &mut rewards, &mix);
+            self.track_episodes(&rewards, &dones);
             self.storage.push(
                 &obs,
                 &cobs,
@@ -506,52 +474,154 @@ impl Runner {
         let last_values = self.learner.values(&last);
         self.storage
             .compute_returns(&last_values, mix.gamma, self.cfg.ppo.lambda as f32);
-        let rollout_s = t0.elapsed().as_secs_f64();
+        sums
+    }
 
-        let t1 = Instant::now();
-        tch::set_num_threads(self.cfg.runner.torch_threads as i32);
-        let update = {
-            let (lib, rb, rng) = (self.library.clone(), self.replay.as_ref(), &mut self.rng);
-            let amp_norm = self.amp_norm.clone();
-            let noise_std = self.cfg.amp.input_noise_std as f32;
-            if let (true, Some(lib), Some(rb), Some(norm)) =
-                (self.cfg.amp.enabled, lib, rb, amp_norm)
+    /// The style reward of every env's last transition (0 without AMP): completes the (s, s′)
+    /// pairs with the features after the step, normalizes them, keeps them in the replay
+    /// buffer and scores them with the discriminator.
+    fn style_rewards(&mut self, pair: &mut [f32]) -> Vec<f32> {
+        let n = self.cfg.ppo.num_envs;
+        let mut style = vec![0.0f32; n];
+        if let (Some(norm), Some(rb)) = (self.amp_norm.as_mut(), self.replay.as_mut()) {
+            for (p, f) in pair
+                .chunks_mut(2 * AMP_FEATURE_DIM)
+                .zip(self.venv.next_features.chunks(AMP_FEATURE_DIM))
             {
-                let mut sample_rng = ChaCha8Rng::seed_from_u64(episode_seed(
-                    self.cfg.seed,
-                    7,
-                    self.iteration as u64,
-                ));
-                let mut sampler = move |m: usize| {
-                    use rand::Rng;
-                    let idx: Vec<usize> =
-                        (0..m).map(|_| sample_rng.random_range(0..rb.len)).collect();
-                    let mut pol = Vec::new();
-                    rb.gather(&idx, &mut pol);
-                    let mut exp = vec![0.0f32; m * 2 * AMP_FEATURE_DIM];
-                    lib.sample_transitions(&mut sample_rng, &mut exp);
-                    for row in exp.chunks_mut(AMP_FEATURE_DIM) {
-                        norm.apply(row);
-                    }
-                    // Drawn from the iteration's own stream: a resumed run draws the same.
-                    if noise_std > 0.0 {
-                        for v in pol.iter_mut().chain(exp.iter_mut()) {
-                            let z: f32 = StandardNormal.sample(&mut sample_rng);
-                            *v += noise_std * z;
-                        }
-                    }
-                    (pol, exp)
-                };
-                self.learner.update(&self.storage, rng, Some(&mut sampler))
-            } else {
-                self.learner.update(&self.storage, rng, None)
+                p[AMP_FEATURE_DIM..].copy_from_slice(f);
             }
+            if self.cfg.amp.normalizer == AmpNormalizer::Policy {
+                norm.update(&self.venv.next_features);
+            }
+            norm.apply(pair);
+            rb.push_rows(pair);
+            let d = self.learner.disc_scores(pair);
+            for e in 0..n {
+                style[e] = style_reward(d[e]);
+            }
+        }
+        style
+    }
+
+    /// Env `e`'s step: its PPO reward (before any bootstrap), whether it ended and whether by
+    /// a time-out; its terms, style, task and tracking error go into `sums`.
+    fn account_step(
+        &self,
+        e: usize,
+        style: f32,
+        mix: &crate::reward::RewardMix,
+        sums: &mut RolloutSums,
+    ) -> (f32, bool, bool) {
+        let nt = drdp_sim::rewards::NUM_REWARD_TERMS;
+        let t = &self.venv.reward_terms[e * nt..(e + 1) * nt];
+        let terms = drdp_sim::RewardTerms::from_slice(t);
+        for (s, v) in sums.terms.iter_mut().zip(t) {
+            *s += *v as f64;
+        }
+        sums.style += style as f64;
+        sums.task += terms.task() as f64;
+        let (term, tout) = (self.venv.terminated[e] == 1, self.venv.timed_out[e] == 1);
+        // The state the step reached: the terminal one when the episode ended (the env has
+        // already reset).
+        let src = if term || tout {
+            &self.venv.terminal_privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM]
+        } else {
+            &self.venv.privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM]
         };
-        let update_s = t1.elapsed().as_secs_f64();
-        self.iteration += 1;
-        let steps = (n * self.cfg.ppo.steps_per_env) as u64;
-        self.env_steps += steps;
-        let count = steps as f64;
+        let (vel, cmd) = (
+            &src[drdp_sim::PrivilegedLayout::BASE_LIN_VEL],
+            &src[drdp_sim::PrivilegedLayout::COMMAND],
+        );
+        sums.track += ((vel[0] - cmd[0]) as f64).hypot((vel[1] - cmd[1]) as f64);
+        (mix.step(&terms, style), term || tout, tout)
+    }
+
+    /// Time-outs are not failures: their rewards are bootstrapped with the value of the state
+    /// reached.
+    fn bootstrap_timeouts(
+        &mut self,
+        timeouts: &[usize],
+        rewards: &mut [f32],
+        mix: &crate::reward::RewardMix,
+    ) {
+        if timeouts.is_empty() {
+            return;
+        }
+        let mut tp = Vec::with_capacity(timeouts.len() * PRIVILEGED_DIM);
+        for &e in timeouts {
+            tp.extend_from_slice(
+                &self.venv.terminal_privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM],
+            );
+        }
+        self.critic_norm.apply(&mut tp);
+        let v = self.learner.values(&tp);
+        for (k, &e) in timeouts.iter().enumerate() {
+            rewards[e] = mix.bootstrapped(rewards[e], v[k]);
+        }
+    }
+
+    /// Episode returns and lengths, and the last 100 finished episodes' for the log.
+    fn track_episodes(&mut self, rewards: &[f32], dones: &[u8]) {
+        for e in 0..rewards.len() {
+            self.ep_return[e] += rewards[e] as f64;
+            self.ep_len[e] += 1;
+            if dones[e] == 1 {
+                self.recent.push_back((self.ep_return[e], self.ep_len[e]));
+                if self.recent.len() > 100 {
+                    self.recent.pop_front();
+                }
+                self.ep_return[e] = 0.0;
+                self.ep_len[e] = 0;
+            }
+        }
+    }
+
+    /// The PPO (+ AMP) update of the filled storage. The discriminator's batches — policy
+    /// pairs from the replay buffer, clip transitions from the library, instance noise — come
+    /// from the iteration's own random stream, so a resumed run draws the same.
+    fn update(&mut self) -> crate::learner::UpdateStats {
+        let (lib, rb, rng) = (self.library.clone(), self.replay.as_ref(), &mut self.rng);
+        let amp_norm = self.amp_norm.clone();
+        let noise_std = self.cfg.amp.input_noise_std as f32;
+        let (true, Some(lib), Some(rb), Some(norm)) = (self.cfg.amp.enabled, lib, rb, amp_norm)
+        else {
+            return self.learner.update(&self.storage, rng, None);
+        };
+        let mut sample_rng = ChaCha8Rng::seed_from_u64(stream_seed(
+            self.cfg.seed,
+            stream::DISC_BATCHES,
+            self.iteration as u64,
+        ));
+        let mut sampler = move |m: usize| {
+            use rand::Rng;
+            let idx: Vec<usize> = (0..m).map(|_| sample_rng.random_range(0..rb.len)).collect();
+            let mut pol = Vec::new();
+            rb.gather(&idx, &mut pol);
+            let mut exp = vec![0.0f32; m * 2 * AMP_FEATURE_DIM];
+            lib.sample_transitions(&mut sample_rng, &mut exp);
+            for row in exp.chunks_mut(AMP_FEATURE_DIM) {
+                norm.apply(row);
+            }
+            if noise_std > 0.0 {
+                for v in pol.iter_mut().chain(exp.iter_mut()) {
+                    let z: f32 = StandardNormal.sample(&mut sample_rng);
+                    *v += noise_std * z;
+                }
+            }
+            (pol, exp)
+        };
+        self.learner.update(&self.storage, rng, Some(&mut sampler))
+    }
+
+    /// The metrics line of the iteration just done.
+    fn iteration_stats(
+        &self,
+        sums: &RolloutSums,
+        count: f64,
+        rollout_s: f64,
+        update_s: f64,
+        update: crate::learner::UpdateStats,
+    ) -> IterationStats {
         let (ret, len) = if self.recent.is_empty() {
             (0.0, 0.0)
         } else {
@@ -569,12 +639,12 @@ impl Runner {
             update_s,
             mean_return: ret,
             mean_episode_length_s: len * self.cfg.env.control.policy_dt_s(),
-            tracking_error: track_sum / count,
-            style_reward: style_sum / count,
-            task_reward: task_sum / count,
+            tracking_error: sums.track / count,
+            style_reward: sums.style / count,
+            task_reward: sums.task / count,
             reward_terms: drdp_sim::rewards::REWARD_TERM_NAMES
                 .iter()
-                .zip(&term_sums)
+                .zip(&sums.terms)
                 .map(|(n, s)| (n.to_string(), s / count))
                 .collect(),
             update,

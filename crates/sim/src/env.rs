@@ -10,6 +10,7 @@ use crate::model::{build_model, Ground, H1Layout, H1Model, NUM_JOINTS, QPOS_JOIN
 use crate::obs_layout::{ObsLayout, PrivilegedLayout};
 use crate::randomization::{EpisodeParams, InitStateParams, Kick};
 use crate::rewards::{self, RewardTerms};
+use crate::seeds::stream_seed;
 use crate::terrain::Heightmap;
 use mujoco_rs::prelude::*;
 use rand::{Rng, SeedableRng};
@@ -96,20 +97,6 @@ impl StepResult {
     }
 }
 
-/// Seeds of episode `episode` of env `index` under run seed `seed`: independent streams,
-/// whatever the thread count or the order in which envs run.
-pub fn episode_seed(seed: u64, index: u64, episode: u64) -> u64 {
-    let mut z = seed
-        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        .wrapping_add(index.wrapping_mul(0xBF58_476D_1CE4_E5B9))
-        .wrapping_add(episode.wrapping_mul(0x94D0_49BB_1331_11EB));
-    z ^= z >> 30;
-    z = z.wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z ^= z >> 27;
-    z = z.wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 pub struct H1Env {
     shared: Arc<EnvShared>,
     data: MjData<Box<MjModel>>,
@@ -155,7 +142,7 @@ impl H1Env {
         let command_steps = ((cfg.commands.resample_interval_s / dt).round() as u32).max(1);
         let push_steps = ((cfg.randomization.perturbations.interval_s / dt).round() as u32).max(1);
         let nbody = shared.models[0].model.ffi().nbody as usize;
-        let mut rng = ChaCha8Rng::seed_from_u64(episode_seed(seed, index, 0));
+        let mut rng = ChaCha8Rng::seed_from_u64(stream_seed(seed, index, 0));
         let params = EpisodeParams::sample(
             &cfg.randomization,
             0,
@@ -202,7 +189,7 @@ impl H1Env {
         let cfg = &shared.cfg;
         let layout = &shared.layout;
         self.episode = episode;
-        self.rng = ChaCha8Rng::seed_from_u64(episode_seed(self.seed, self.index, episode));
+        self.rng = ChaCha8Rng::seed_from_u64(stream_seed(self.seed, self.index, episode));
         let nbody = shared.models[0].model.ffi().nbody as usize;
         self.params = EpisodeParams::sample(
             &cfg.randomization,

@@ -20,6 +20,7 @@ pub mod obs_layout;
 pub mod policy;
 pub mod randomization;
 pub mod rewards;
+pub mod seeds;
 pub mod terrain;
 pub mod vec_env;
 pub mod view;
