@@ -703,6 +703,245 @@ pub fn to_keypoints(bvh: &Bvh, cfg: &BvhImportConfig, path: &Path) -> Result<Key
     Ok(to_keypoints_detected(bvh, cfg, path)?.1)
 }
 
+/// The BVH joints each keypoint is read from (indices into `Bvh::joints`).
+struct KeyJoints {
+    hip: [usize; 2],
+    knee: [usize; 2],
+    foot: [usize; 2],
+    toe: [Option<usize>; 2],
+    shoulder: [Option<usize>; 2],
+    elbow: [Option<usize>; 2],
+    hand: [Option<usize>; 2],
+}
+
+const LEFT: usize = 0;
+const RIGHT: usize = 1;
+
+impl KeyJoints {
+    /// Finds the joints `map` names; a missing one is an error naming the key and listing the
+    /// file's joints.
+    fn find(bvh: &Bvh, map: &JointMap, skeleton: &str, path: &Path) -> Result<KeyJoints> {
+        let find = |name: &str, field: &str| {
+            bvh.find_joint(name).ok_or_else(|| MotionError::Config {
+                key: format!("joint_map.{field}"),
+                message: format!(
+                    "{}: no joint named `{name}` (skeleton `{}`); the file has: {}",
+                    path.display(),
+                    skeleton,
+                    bvh.joints
+                        .iter()
+                        .map(|j| j.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            })
+        };
+        let opt = |name: &Option<String>, field: &str| -> Result<Option<usize>> {
+            name.as_ref().map(|n| find(n, field)).transpose()
+        };
+        Ok(KeyJoints {
+            hip: [
+                find(&map.left_hip, "left_hip")?,
+                find(&map.right_hip, "right_hip")?,
+            ],
+            knee: [
+                find(&map.left_knee, "left_knee")?,
+                find(&map.right_knee, "right_knee")?,
+            ],
+            foot: [
+                find(&map.left_foot, "left_foot")?,
+                find(&map.right_foot, "right_foot")?,
+            ],
+            toe: [
+                opt(&map.left_toe, "left_toe")?,
+                opt(&map.right_toe, "right_toe")?,
+            ],
+            shoulder: [
+                opt(&map.left_shoulder, "left_shoulder")?,
+                opt(&map.right_shoulder, "right_shoulder")?,
+            ],
+            elbow: [
+                opt(&map.left_elbow, "left_elbow")?,
+                opt(&map.right_elbow, "right_elbow")?,
+            ],
+            hand: [
+                opt(&map.left_hand, "left_hand")?,
+                opt(&map.right_hand, "right_hand")?,
+            ],
+        })
+    }
+
+    /// The pelvis heading (rad) of frame `f`: forward is the left-pointing hip axis turned
+    /// −90° about z.
+    fn heading(&self, f: &[[f64; 3]]) -> f64 {
+        let (l, r) = (f[self.hip[LEFT]], f[self.hip[RIGHT]]);
+        let lat = [l[0] - r[0], l[1] - r[1]];
+        (-lat[0]).atan2(lat[1])
+    }
+
+    /// A foot's yaw from its toe, kept within what H1's hips can turn (its ankles have no
+    /// yaw): the heading when the toe points mostly down (a swinging or pushing-off foot,
+    /// whose horizontal toe direction is noise), and at most FOOT_YAW_MAX_RAD from the
+    /// heading. Unclamped, a toe-out or pointed foot drove the hip yaw to its limit and the
+    /// knee 20 cm sideways.
+    fn foot_yaw(&self, f: &[[f64; 3]], side: usize) -> f64 {
+        let h = self.heading(f);
+        let (foot, Some(t)) = (self.foot[side], self.toe[side]) else {
+            return h;
+        };
+        let d = [
+            f[t][0] - f[foot][0],
+            f[t][1] - f[foot][1],
+            f[t][2] - f[foot][2],
+        ];
+        let horizontal = d[0].hypot(d[1]);
+        if horizontal < 0.5 * (horizontal.hypot(d[2])) {
+            return h;
+        }
+        let rel = (d[1].atan2(d[0]) - h + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        h + rel.clamp(-FOOT_YAW_MAX_RAD, FOOT_YAW_MAX_RAD)
+    }
+}
+
+/// How the human skeleton maps onto H1's proportions, from the first frame.
+struct H1Fit {
+    /// Human → H1 length scale (leg lengths).
+    k: f64,
+    /// Height subtracted after scaling so the feet stand on the floor.
+    floor: f64,
+    /// Sideways shift of each leg (H1's hips are wider than a human's).
+    leg_shift: f64,
+    /// Scale of the arm offsets from the shoulders (H1's arm length over the human's).
+    arm_scale: f64,
+}
+
+impl H1Fit {
+    fn of(fk: &[Vec<[f64; 3]>], j: &KeyJoints, path: &Path) -> Result<H1Fit> {
+        let f0 = &fk[0];
+        let human_leg = 0.5
+            * (0..2)
+                .map(|s| dist(&f0[j.hip[s]], &f0[j.knee[s]]) + dist(&f0[j.knee[s]], &f0[j.foot[s]]))
+                .sum::<f64>();
+        if !(human_leg > 1e-6) {
+            return Err(MotionError::Invalid(format!(
+                "{}: the legs have zero length in frame 1",
+                path.display()
+            )));
+        }
+        let k = H1_LEG_LENGTH_M / human_leg;
+        // Floor: the 5th-percentile foot height maps to H1's ankle height.
+        let mut foot_z: Vec<f64> = fk
+            .iter()
+            .flat_map(|f| [f[j.foot[LEFT]][2], f[j.foot[RIGHT]][2]])
+            .collect();
+        foot_z.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
+        let floor = foot_z[foot_z.len() / 20] * k - H1_ANKLE_HEIGHT_M;
+        // Humans have narrower hips than H1 (legs 0.203 m either side of the pelvis centre):
+        // move each leg's keypoints sideways by the difference, in the pelvis heading frame.
+        // A shift, not a stretch: scaling the whole lateral offset by H1/human hip width
+        // (≈ 2–3) put a wide step's foot a metre out, beyond the leg's reach.
+        let leg_shift = H1_HIP_HALF_WIDTH_M - 0.5 * k * dist(&f0[j.hip[LEFT]], &f0[j.hip[RIGHT]]);
+        // Arms are re-based on H1's shoulders and scaled to H1's arm length.
+        let arm_len = |side: usize, sho: usize| match (j.elbow[side], j.hand[side]) {
+            (Some(e), Some(h)) => k * (dist(&f0[sho], &f0[e]) + dist(&f0[e], &f0[h])),
+            (Some(e), None) => k * dist(&f0[sho], &f0[e]) * H1_ARM_LENGTH_M / H1_UPPER_ARM_M,
+            (None, Some(h)) => k * dist(&f0[sho], &f0[h]),
+            (None, None) => 0.0,
+        };
+        let arm_scale = match j.shoulder {
+            [Some(l), Some(r)] => {
+                let human = 0.5 * (arm_len(LEFT, l) + arm_len(RIGHT, r));
+                if human > 1e-6 {
+                    H1_ARM_LENGTH_M / human
+                } else {
+                    1.0
+                }
+            }
+            _ => 1.0,
+        };
+        Ok(H1Fit {
+            k,
+            floor,
+            leg_shift,
+            arm_scale,
+        })
+    }
+
+    /// A human point scaled to H1 and set on the floor.
+    fn place(&self, p: &[f64; 3]) -> [f64; 3] {
+        [p[0] * self.k, p[1] * self.k, p[2] * self.k - self.floor]
+    }
+}
+
+/// The keypoints of one frame, appended to `tracks` (pelvis, feet, knees, then the arm
+/// keypoints listed in `optional`).
+fn push_frame(
+    f: &[[f64; 3]],
+    j: &KeyJoints,
+    fit: &H1Fit,
+    optional: &[(Keypoint, usize)],
+    tracks: &mut [Track],
+) {
+    let yaw = j.heading(f);
+    let (sy, cy) = yaw.sin_cos();
+    let to_world = |fwd: f64, lat: f64, up: f64, at: [f64; 3]| {
+        [
+            at[0] + cy * fwd - sy * lat,
+            at[1] + sy * fwd + cy * lat,
+            at[2] + up,
+        ]
+    };
+    // H1's pelvis origin sits 0.174 m above its hip-pitch axes: put it there above the human
+    // hip-joint centre, so leg geometry carries over unchanged.
+    let (lh, rh) = (fit.place(&f[j.hip[LEFT]]), fit.place(&f[j.hip[RIGHT]]));
+    let hips = [
+        0.5 * (lh[0] + rh[0]),
+        0.5 * (lh[1] + rh[1]),
+        0.5 * (lh[2] + rh[2]),
+    ];
+    let pelvis_target = [hips[0], hips[1], hips[2] + H1_PELVIS_ABOVE_HIP_M];
+    // side: +1 left, −1 right.
+    let leg = |joint: usize, side: f64| {
+        let x = fit.place(&f[joint]);
+        let d = [x[0] - hips[0], x[1] - hips[1]];
+        let (fwd, lat) = (cy * d[0] + sy * d[1], -sy * d[0] + cy * d[1]);
+        to_world(fwd, lat + side * fit.leg_shift, x[2] - hips[2], hips)
+    };
+    let arm = |joint: usize, side: f64, sho: Option<usize>| match sho {
+        Some(s) => {
+            let (x, o) = (fit.place(&f[joint]), fit.place(&f[s]));
+            let shoulder = to_world(
+                0.0,
+                side * H1_SHOULDER_HALF_WIDTH_M,
+                H1_SHOULDER_ABOVE_PELVIS_M,
+                pelvis_target,
+            );
+            [0, 1, 2].map(|a| shoulder[a] + fit.arm_scale * (x[a] - o[a]))
+        }
+        None => fit.place(&f[joint]),
+    };
+    let mut put = |t: usize, pos: [f64; 3], yaw: Option<f64>| {
+        tracks[t].pos.push(pos);
+        if let Some(y) = yaw {
+            tracks[t].quat.as_mut().unwrap().push(quat_from_yaw(y));
+        }
+    };
+    put(0, pelvis_target, Some(yaw));
+    put(1, leg(j.foot[LEFT], 1.0), Some(j.foot_yaw(f, LEFT)));
+    put(2, leg(j.foot[RIGHT], -1.0), Some(j.foot_yaw(f, RIGHT)));
+    put(3, leg(j.knee[LEFT], 1.0), None);
+    put(4, leg(j.knee[RIGHT], -1.0), None);
+    for (i, (kp, joint)) in optional.iter().enumerate() {
+        let p = if matches!(kp, Keypoint::LeftElbow | Keypoint::LeftHand) {
+            arm(*joint, 1.0, j.shoulder[LEFT])
+        } else {
+            arm(*joint, -1.0, j.shoulder[RIGHT])
+        };
+        put(5 + i, p, None);
+    }
+}
+
 /// As `to_keypoints`, also returning the skeleton naming used (detected with `auto`).
 pub fn to_keypoints_detected(
     bvh: &Bvh,
@@ -710,53 +949,7 @@ pub fn to_keypoints_detected(
     path: &Path,
 ) -> Result<(String, KeypointTrajectory)> {
     let (skeleton, map) = cfg.resolve(bvh, path)?;
-    let find = |name: &str, field: &str| {
-        bvh.find_joint(name).ok_or_else(|| MotionError::Config {
-            key: format!("joint_map.{field}"),
-            message: format!(
-                "{}: no joint named `{name}` (skeleton `{}`); the file has: {}",
-                path.display(),
-                skeleton,
-                bvh.joints
-                    .iter()
-                    .map(|j| j.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            ),
-        })
-    };
-    let opt = |name: &Option<String>, field: &str| -> Result<Option<usize>> {
-        name.as_ref().map(|n| find(n, field)).transpose()
-    };
-    let (lhip, rhip) = (
-        find(&map.left_hip, "left_hip")?,
-        find(&map.right_hip, "right_hip")?,
-    );
-    let (lknee, rknee) = (
-        find(&map.left_knee, "left_knee")?,
-        find(&map.right_knee, "right_knee")?,
-    );
-    let (lfoot, rfoot) = (
-        find(&map.left_foot, "left_foot")?,
-        find(&map.right_foot, "right_foot")?,
-    );
-    let (ltoe, rtoe) = (
-        opt(&map.left_toe, "left_toe")?,
-        opt(&map.right_toe, "right_toe")?,
-    );
-    let (lsho, rsho) = (
-        opt(&map.left_shoulder, "left_shoulder")?,
-        opt(&map.right_shoulder, "right_shoulder")?,
-    );
-    let (lelb, relb) = (
-        opt(&map.left_elbow, "left_elbow")?,
-        opt(&map.right_elbow, "right_elbow")?,
-    );
-    let (lhand, rhand) = (
-        opt(&map.left_hand, "left_hand")?,
-        opt(&map.right_hand, "right_hand")?,
-    );
-
+    let j = KeyJoints::find(bvh, &map, &skeleton, path)?;
     // World positions in metres, Z up (BVH Y-up with +Z forward → x forward, y left, z up).
     let convert = |p: &[f64; 3]| {
         let s = cfg.unit_scale_m;
@@ -771,74 +964,7 @@ pub fn to_keypoints_detected(
         .iter()
         .map(|f| f.iter().map(convert).collect())
         .collect();
-    let f0 = &fk[0];
-    let human_leg = 0.5
-        * (dist(&f0[lhip], &f0[lknee])
-            + dist(&f0[lknee], &f0[lfoot])
-            + dist(&f0[rhip], &f0[rknee])
-            + dist(&f0[rknee], &f0[rfoot]));
-    if !(human_leg > 1e-6) {
-        return Err(MotionError::Invalid(format!(
-            "{}: the legs have zero length in frame 1",
-            path.display()
-        )));
-    }
-    let k = H1_LEG_LENGTH_M / human_leg;
-    // Floor: the 5th-percentile foot height maps to H1's ankle height.
-    let mut foot_z: Vec<f64> = fk.iter().flat_map(|f| [f[lfoot][2], f[rfoot][2]]).collect();
-    foot_z.sort_by(|a, b| a.partial_cmp(b).unwrap_or(std::cmp::Ordering::Equal));
-    let floor = foot_z[foot_z.len() / 20] * k - H1_ANKLE_HEIGHT_M;
-    let place = |p: &[f64; 3]| [p[0] * k, p[1] * k, p[2] * k - floor];
-    // Humans have narrower hips than H1 (legs 0.203 m either side of the pelvis centre):
-    // move each leg's keypoints sideways by the difference, in the pelvis heading frame. A
-    // shift, not a stretch: scaling the whole lateral offset by H1/human hip width (≈ 2–3)
-    // put a wide step's foot a metre out, beyond the leg's reach.
-    let half_width = |a: usize, b: usize| 0.5 * k * dist(&f0[a], &f0[b]);
-    let leg_shift = H1_HIP_HALF_WIDTH_M - half_width(lhip, rhip);
-    // Arms are re-based on H1's shoulders and scaled to H1's arm length.
-    let arm_len = |sho: usize, elb: Option<usize>, hand: Option<usize>| match (elb, hand) {
-        (Some(e), Some(h)) => k * (dist(&f0[sho], &f0[e]) + dist(&f0[e], &f0[h])),
-        (Some(e), None) => k * dist(&f0[sho], &f0[e]) * H1_ARM_LENGTH_M / H1_UPPER_ARM_M,
-        (None, Some(h)) => k * dist(&f0[sho], &f0[h]),
-        (None, None) => 0.0,
-    };
-    let arm_scale = match (lsho, rsho) {
-        (Some(l), Some(r)) => {
-            let human = 0.5 * (arm_len(l, lelb, lhand) + arm_len(r, relb, rhand));
-            if human > 1e-6 {
-                H1_ARM_LENGTH_M / human
-            } else {
-                1.0
-            }
-        }
-        _ => 1.0,
-    };
-    let heading = |f: &Vec<[f64; 3]>| {
-        let lat = [f[lhip][0] - f[rhip][0], f[lhip][1] - f[rhip][1]];
-        // Forward is the left-pointing hip axis turned −90° about z.
-        (-lat[0]).atan2(lat[1])
-    };
-    // A foot's yaw from its toe, kept within what H1's hips can turn (its ankles have no
-    // yaw): the heading when the toe points mostly down (a swinging or pushing-off foot,
-    // whose horizontal toe direction is noise), and at most FOOT_YAW_MAX_RAD from the
-    // heading. Unclamped, a toe-out or pointed foot drove the hip yaw to its limit and the
-    // knee 20 cm sideways.
-    let foot_yaw = |f: &Vec<[f64; 3]>, foot: usize, toe: Option<usize>| {
-        let h = heading(f);
-        let Some(t) = toe else { return h };
-        let d = [
-            f[t][0] - f[foot][0],
-            f[t][1] - f[foot][1],
-            f[t][2] - f[foot][2],
-        ];
-        let horizontal = d[0].hypot(d[1]);
-        if horizontal < 0.5 * (horizontal.hypot(d[2])) {
-            return h;
-        }
-        let rel = (d[1].atan2(d[0]) - h + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-            - std::f64::consts::PI;
-        h + rel.clamp(-FOOT_YAW_MAX_RAD, FOOT_YAW_MAX_RAD)
-    };
+    let fit = H1Fit::of(&fk, &j, path)?;
     let mut tracks = vec![
         Track::empty(Keypoint::Pelvis, true),
         Track::empty(Keypoint::LeftFoot, true),
@@ -847,81 +973,19 @@ pub fn to_keypoints_detected(
         Track::empty(Keypoint::RightKnee, false),
     ];
     let mut optional: Vec<(Keypoint, usize)> = Vec::new();
-    for (kp, j) in [
-        (Keypoint::LeftElbow, lelb),
-        (Keypoint::RightElbow, relb),
-        (Keypoint::LeftHand, lhand),
-        (Keypoint::RightHand, rhand),
+    for (kp, joint) in [
+        (Keypoint::LeftElbow, j.elbow[LEFT]),
+        (Keypoint::RightElbow, j.elbow[RIGHT]),
+        (Keypoint::LeftHand, j.hand[LEFT]),
+        (Keypoint::RightHand, j.hand[RIGHT]),
     ] {
-        if let Some(j) = j {
-            optional.push((kp, j));
+        if let Some(joint) = joint {
+            optional.push((kp, joint));
             tracks.push(Track::empty(kp, false));
         }
     }
     for f in &fk {
-        let yaw = heading(f);
-        let (sy, cy) = yaw.sin_cos();
-        let to_world = |fwd: f64, lat: f64, up: f64, at: [f64; 3]| {
-            [
-                at[0] + cy * fwd - sy * lat,
-                at[1] + sy * fwd + cy * lat,
-                at[2] + up,
-            ]
-        };
-        // H1's pelvis origin sits 0.174 m above its hip-pitch axes: put it there above the
-        // human hip-joint centre, so leg geometry carries over unchanged.
-        let (lh, rh) = (place(&f[lhip]), place(&f[rhip]));
-        let hips = [
-            0.5 * (lh[0] + rh[0]),
-            0.5 * (lh[1] + rh[1]),
-            0.5 * (lh[2] + rh[2]),
-        ];
-        let pelvis_target = [hips[0], hips[1], hips[2] + H1_PELVIS_ABOVE_HIP_M];
-        // side: +1 left, −1 right.
-        let leg = |j: usize, side: f64| {
-            let x = place(&f[j]);
-            let d = [x[0] - hips[0], x[1] - hips[1]];
-            let (fwd, lat) = (cy * d[0] + sy * d[1], -sy * d[0] + cy * d[1]);
-            to_world(fwd, lat + side * leg_shift, x[2] - hips[2], hips)
-        };
-        let arm = |j: usize, side: f64, sho: Option<usize>| match sho {
-            Some(s) => {
-                let (x, o) = (place(&f[j]), place(&f[s]));
-                let shoulder = to_world(
-                    0.0,
-                    side * H1_SHOULDER_HALF_WIDTH_M,
-                    H1_SHOULDER_ABOVE_PELVIS_M,
-                    pelvis_target,
-                );
-                [0, 1, 2].map(|a| shoulder[a] + arm_scale * (x[a] - o[a]))
-            }
-            None => place(&f[j]),
-        };
-        tracks[0].pos.push(pelvis_target);
-        tracks[0].quat.as_mut().unwrap().push(quat_from_yaw(yaw));
-        tracks[1].pos.push(leg(lfoot, 1.0));
-        tracks[1]
-            .quat
-            .as_mut()
-            .unwrap()
-            .push(quat_from_yaw(foot_yaw(f, lfoot, ltoe)));
-        tracks[2].pos.push(leg(rfoot, -1.0));
-        tracks[2]
-            .quat
-            .as_mut()
-            .unwrap()
-            .push(quat_from_yaw(foot_yaw(f, rfoot, rtoe)));
-        tracks[3].pos.push(leg(lknee, 1.0));
-        tracks[4].pos.push(leg(rknee, -1.0));
-        for (i, (kp, j)) in optional.iter().enumerate() {
-            let left = matches!(kp, Keypoint::LeftElbow | Keypoint::LeftHand);
-            let p = if left {
-                arm(*j, 1.0, lsho)
-            } else {
-                arm(*j, -1.0, rsho)
-            };
-            tracks[5 + i].pos.push(p);
-        }
+        push_frame(f, &j, &fit, &optional, &mut tracks);
     }
     let traj = KeypointTrajectory {
         fps: 1.0 / bvh.frame_time_s,
