@@ -170,6 +170,129 @@ fn rotate_z(yaw: f64, v: [f64; 3]) -> [f64; 3] {
     [c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]]
 }
 
+/// The root's planar path (x, y, yaw), integrated finely from the clip's commands over a
+/// margin before and after the clip, so every stance interval has a mid-point on it.
+struct RootPath {
+    samples: Vec<(f64, f64, f64)>,
+    /// Integration step (s).
+    h: f64,
+    /// Time covered before t = 0 (s).
+    margin: f64,
+}
+
+impl RootPath {
+    fn integrate(kind: ClipKind, params: &GaitParams, margin: f64, speed_jitter: f64) -> RootPath {
+        let sub = 10;
+        let h = 1.0 / params.fps / sub as f64;
+        let total = ((params.duration_s + 2.0 * margin) / h).ceil() as usize + 1;
+        let mut samples = Vec::with_capacity(total);
+        let (mut x, mut y, mut yaw) = (0.0f64, 0.0f64, 0.0f64);
+        for i in 0..total {
+            let t = i as f64 * h - margin;
+            samples.push((x, y, yaw));
+            let ramp = if params.ramp_s > 0.0 {
+                smooth((t / params.ramp_s).clamp(0.0, 1.0))
+            } else {
+                1.0
+            };
+            let ramp = if t < 0.0 { 0.0 } else { ramp };
+            let c = params.command(kind, t.max(0.0));
+            let (vx, vy, wz) = (
+                c[0] * ramp * speed_jitter,
+                c[1] * ramp * speed_jitter,
+                c[2] * ramp,
+            );
+            let (s, co) = yaw.sin_cos();
+            x += (co * vx - s * vy) * h;
+            y += (s * vx + co * vy) * h;
+            yaw += wz * h;
+        }
+        RootPath { samples, h, margin }
+    }
+
+    /// (x, y, yaw) at time `t`, interpolated.
+    fn at(&self, t: f64) -> (f64, f64, f64) {
+        let total = self.samples.len();
+        let f = ((t + self.margin) / self.h).clamp(0.0, (total - 1) as f64);
+        let a = (f.floor() as usize).min(total - 2);
+        let u = f - a as f64;
+        let (p, q) = (self.samples[a], self.samples[a + 1]);
+        (
+            p.0 + u * (q.0 - p.0),
+            p.1 + u * (q.1 - p.1),
+            p.2 + u * (q.2 - p.2),
+        )
+    }
+}
+
+/// The stepping pattern along a root path: the left foot swings during gait phase
+/// [0, swing_fraction), the right during [0.5, 0.5 + swing_fraction).
+struct Steps<'a> {
+    path: &'a RootPath,
+    params: &'a GaitParams,
+    nominal: &'a Nominal,
+    /// Gait cycle (s): two steps.
+    cycle: f64,
+    phase0: f64,
+    stepping: bool,
+}
+
+impl Steps<'_> {
+    fn phase(&self, t: f64) -> f64 {
+        ((t / self.cycle) + self.phase0).rem_euclid(1.0)
+    }
+
+    /// Foothold (position, yaw) of foot `side` for the stance interval whose middle is at
+    /// `stance_mid`.
+    fn foothold(&self, side: usize, stance_mid: f64) -> ([f64; 3], f64) {
+        let (px, py, pyaw) = self.path.at(stance_mid);
+        let off = rotate_z(pyaw, self.nominal.foot_offset[side]);
+        (
+            [
+                px + off[0],
+                py + off[1],
+                self.nominal.pelvis_height_m + self.nominal.foot_offset[side][2],
+            ],
+            pyaw,
+        )
+    }
+
+    /// Foot `side` at time `t`: on its foothold in stance, on a smooth lifted arc between
+    /// two footholds in swing.
+    fn foot_at(&self, side: usize, t: f64) -> ([f64; 3], f64) {
+        if !self.stepping {
+            return self.foothold(side, 0.0);
+        }
+        let (cycle, s) = (self.cycle, self.params.swing_fraction);
+        let start = if side == 0 { 0.0 } else { 0.5 };
+        // Cycle index whose swing for this foot starts at or before t.
+        let rel = (t / cycle + self.phase0 - start).floor();
+        let swing_start = (rel + start - self.phase0) * cycle;
+        let swing_end = swing_start + s * cycle;
+        let next_swing = swing_start + cycle;
+        if t < swing_end {
+            // In swing from the previous stance (ending at swing_start) to the next one.
+            let prev_mid = swing_start - 0.5 * (1.0 - s) * cycle;
+            let next_mid = swing_end + 0.5 * (1.0 - s) * cycle;
+            let (a, ya) = self.foothold(side, prev_mid);
+            let (b, yb) = self.foothold(side, next_mid);
+            let u = (t - swing_start) / (swing_end - swing_start);
+            let w = smooth(u);
+            let lift = self.params.foot_clearance_m * (PI * u).sin();
+            (
+                [
+                    a[0] + w * (b[0] - a[0]),
+                    a[1] + w * (b[1] - a[1]),
+                    a[2] + lift,
+                ],
+                ya + w * (yb - ya),
+            )
+        } else {
+            self.foothold(side, 0.5 * (swing_end + next_swing))
+        }
+    }
+}
+
 /// Synthesizes one clip kind's keypoints (pelvis with orientation, feet with orientation,
 /// hands) at `params.fps`.
 pub fn synthesize(
@@ -186,95 +309,16 @@ pub fn synthesize(
     let n = (params.duration_s * params.fps).round() as usize + 1;
     let cycle = 2.0 / params.cadence_hz;
     let stepping = kind != ClipKind::Standing;
-
-    // Integrate the root path finely, over a margin before and after the clip so every
-    // stance interval has a mid-point on the path.
-    let margin = 2.0 * cycle;
-    let sub = 10;
-    let h = dt / sub as f64;
-    let total = ((params.duration_s + 2.0 * margin) / h).ceil() as usize + 1;
-    let mut path = Vec::with_capacity(total);
-    let (mut x, mut y, mut yaw) = (0.0f64, 0.0f64, 0.0f64);
-    for i in 0..total {
-        let t = i as f64 * h - margin;
-        path.push((x, y, yaw));
-        let ramp = if params.ramp_s > 0.0 {
-            smooth((t / params.ramp_s).clamp(0.0, 1.0))
-        } else {
-            1.0
-        };
-        let ramp = if t < 0.0 { 0.0 } else { ramp };
-        let c = params.command(kind, t.max(0.0));
-        let (vx, vy, wz) = (
-            c[0] * ramp * speed_jitter,
-            c[1] * ramp * speed_jitter,
-            c[2] * ramp,
-        );
-        let (s, co) = yaw.sin_cos();
-        x += (co * vx - s * vy) * h;
-        y += (s * vx + co * vy) * h;
-        yaw += wz * h;
-    }
-    let pose_at = |t: f64| {
-        let f = ((t + margin) / h).clamp(0.0, (total - 1) as f64);
-        let a = (f.floor() as usize).min(total - 2);
-        let u = f - a as f64;
-        let (p, q) = (path[a], path[a + 1]);
-        (
-            p.0 + u * (q.0 - p.0),
-            p.1 + u * (q.1 - p.1),
-            p.2 + u * (q.2 - p.2),
-        )
-    };
-    let phase = |t: f64| ((t / cycle) + phase0).rem_euclid(1.0);
-
-    // Foothold of the stance interval containing or following time t for foot `side`.
-    // Foot `side` swings during phase [start, start + swing) with start 0 (left) or 0.5 (right).
-    let foothold = |side: usize, stance_mid: f64| {
-        let (px, py, pyaw) = pose_at(stance_mid);
-        let off = rotate_z(pyaw, nominal.foot_offset[side]);
-        (
-            [
-                px + off[0],
-                py + off[1],
-                nominal.pelvis_height_m + nominal.foot_offset[side][2],
-            ],
-            pyaw,
-        )
+    let path = RootPath::integrate(kind, params, 2.0 * cycle, speed_jitter);
+    let steps = Steps {
+        path: &path,
+        params,
+        nominal,
+        cycle,
+        phase0,
+        stepping,
     };
     let s = params.swing_fraction;
-    let foot_at = |side: usize, t: f64| -> ([f64; 3], f64) {
-        if !stepping {
-            return foothold(side, 0.0);
-        }
-        let start = if side == 0 { 0.0 } else { 0.5 };
-        // Cycle index whose swing for this foot starts at or before t.
-        let rel = (t / cycle + phase0 - start).floor();
-        let swing_start = (rel + start - phase0) * cycle;
-        let swing_end = swing_start + s * cycle;
-        let next_swing = swing_start + cycle;
-        if t < swing_end {
-            // In swing from the previous stance (ending at swing_start) to the next one.
-            let prev_mid = swing_start - 0.5 * (1.0 - s) * cycle;
-            let next_mid = swing_end + 0.5 * (1.0 - s) * cycle;
-            let (a, ya) = foothold(side, prev_mid);
-            let (b, yb) = foothold(side, next_mid);
-            let u = (t - swing_start) / (swing_end - swing_start);
-            let w = smooth(u);
-            let lift = params.foot_clearance_m * (PI * u).sin();
-            (
-                [
-                    a[0] + w * (b[0] - a[0]),
-                    a[1] + w * (b[1] - a[1]),
-                    a[2] + lift,
-                ],
-                ya + w * (yb - ya),
-            )
-        } else {
-            foothold(side, 0.5 * (swing_end + next_swing))
-        }
-    };
-
     let mut pelvis = Track::empty(Keypoint::Pelvis, true);
     let mut feet = [
         Track::empty(Keypoint::LeftFoot, true),
@@ -286,8 +330,8 @@ pub fn synthesize(
     ];
     for i in 0..n {
         let t = i as f64 * dt;
-        let (px, py, pyaw) = pose_at(t);
-        let ph = phase(t);
+        let (px, py, pyaw) = path.at(t);
+        let ph = steps.phase(t);
         let bob = if stepping {
             params.pelvis_bob_m * (4.0 * PI * ph).cos()
         } else {
@@ -303,7 +347,7 @@ pub fn synthesize(
         pelvis.pos.push([px, py, z]);
         pelvis.quat.as_mut().unwrap().push(quat_from_yaw(pyaw));
         for side in 0..2 {
-            let (p, fy) = foot_at(side, t);
+            let (p, fy) = steps.foot_at(side, t);
             feet[side].pos.push(p);
             feet[side].quat.as_mut().unwrap().push(quat_from_yaw(fy));
         }
