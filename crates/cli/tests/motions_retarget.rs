@@ -4,10 +4,17 @@
 //! no output file left behind.
 mod common;
 use common::root;
-use std::process::Command;
+use std::path::Path;
+use std::process::{Command, Output};
 
-fn drdp() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_drdp"))
+/// `drdp motions retarget BVH --out NPZ [--json]`, run.
+fn retarget(bvh: &Path, npz: &Path, json: bool) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_drdp"));
+    c.args(["motions", "retarget"]).arg(bvh).arg("--out").arg(npz);
+    if json {
+        c.arg("--json");
+    }
+    c.output().unwrap()
 }
 
 /// `text` with `degrees` added to the first rotation channel of `joint` on motion frame `frame`.
@@ -65,14 +72,7 @@ fn a_broken_frame_is_reported_and_an_unreadable_file_is_one_line() {
     let bad = dir.join("walk_glitch.bvh");
     std::fs::write(&bad, break_frame(&text, "ltibia", 80, 120.0)).unwrap();
     let out_npz = dir.join("walk_glitch.npz");
-    let out = drdp()
-        .args(["motions", "retarget"])
-        .arg(&bad)
-        .arg("--out")
-        .arg(&out_npz)
-        .arg("--json")
-        .output()
-        .unwrap();
+    let out = retarget(&bad, &out_npz, true);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(out_npz.exists());
@@ -103,26 +103,14 @@ fn a_broken_frame_is_reported_and_an_unreadable_file_is_one_line() {
     let junk = dir.join("junk.bvh");
     std::fs::write(&junk, "HIERARCHY\nROOT Hips\n{\n\tOFFSET 0 0\n").unwrap();
     let junk_out = dir.join("junk.npz");
-    let out = drdp()
-        .args(["motions", "retarget"])
-        .arg(&junk)
-        .arg("--out")
-        .arg(&junk_out)
-        .output()
-        .unwrap();
+    let out = retarget(&junk, &junk_out, false);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
     assert!(stderr.contains("junk.bvh"), "{stderr}");
     assert!(!junk_out.exists());
     // A file that is not there at all.
-    let out = drdp()
-        .args(["motions", "retarget"])
-        .arg(dir.join("missing.bvh"))
-        .arg("--out")
-        .arg(&junk_out)
-        .output()
-        .unwrap();
+    let out = retarget(&dir.join("missing.bvh"), &junk_out, false);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(
