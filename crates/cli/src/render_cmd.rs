@@ -179,16 +179,8 @@ pub(crate) fn overlay_at(
     Ok(())
 }
 
-pub fn run(a: RenderArgs) -> Result<()> {
-    anyhow::ensure!(a.seconds > 0.0, "--seconds must be > 0");
-    anyhow::ensure!(
-        a.fps > 0 && a.fps <= 50,
-        "--fps must be in 1..=50 (the policy runs at 50 Hz)"
-    );
-    anyhow::ensure!(
-        a.width >= 64 && a.height >= 64 && a.width % 2 == 0 && a.height % 2 == 0,
-        "--width/--height: even numbers ≥ 64 (H.264 needs even sizes)"
-    );
+/// The target's env config, with `--command vx,vy,yaw_rate` fixed when given.
+fn env_config(a: &RenderArgs) -> Result<drdp_sim::SimConfig> {
     let target = drdp_eval::Target::parse(&a.target)?;
     let mut cfg = target.config()?;
     if let Some(c) = &a.command {
@@ -205,6 +197,149 @@ pub fn run(a: RenderArgs) -> Result<()> {
         cfg.commands.lin_vel_y_mps = drdp_sim::config::Range::new(v[1], v[1]);
         cfg.commands.ang_vel_yaw_radps = drdp_sim::config::Range::new(v[2], v[2]);
     }
+    Ok(cfg)
+}
+
+/// ffmpeg reading raw RGB frames of `width`×`height` on stdin, writing H.264 MP4 to `tmp`.
+fn spawn_encoder(
+    a: &RenderArgs,
+    width: usize,
+    height: usize,
+    tmp: &Path,
+) -> Result<std::process::Child> {
+    let ffmpeg = find_ffmpeg()?;
+    Command::new(&ffmpeg)
+        .args([
+            "-y",
+            "-loglevel",
+            "error",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+        ])
+        .arg(format!("{width}x{height}"))
+        .args([
+            "-r",
+            &a.fps.to_string(),
+            "-i",
+            "-",
+            "-an",
+            "-c:v",
+            "libx264",
+            "-preset",
+            "veryfast",
+            "-crf",
+            &a.crf.to_string(),
+            "-pix_fmt",
+            "yuv420p",
+            "-movflags",
+            "+faststart",
+            "-f",
+            "mp4",
+        ])
+        .arg(tmp)
+        .stdin(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("starting {}", ffmpeg.display()))
+}
+
+/// Scratch buffers for one policy step.
+struct StepBuffers {
+    obs: Vec<f32>,
+    privileged: Vec<f32>,
+    action: Vec<f32>,
+}
+
+impl Panel {
+    /// Control step `step` of the panel: the policy acts and the physics steps (a fall is
+    /// recorded, a kick remembered for the overlay), or the clip's frame is posed.
+    fn advance(&mut self, step: u32, dt: f64, b: &mut StepBuffers) {
+        if self.fell_at.is_some() {
+            return;
+        }
+        let policy = match &mut self.driver {
+            Driver::Policy(policy) => policy,
+            Driver::Clip(clip) => {
+                // The clip's frame at this time, looped; kinematics only, no physics.
+                let n = clip.frames();
+                let f = (((step + 1) as f64 * dt * clip.fps).round() as usize) % n;
+                let q = self.env.data_mut().qpos_mut();
+                q[..3].copy_from_slice(&clip.root_pos[f]);
+                q[3..7].copy_from_slice(&clip.root_quat[f]);
+                q[7..7 + clip.joint_pos[f].len()].copy_from_slice(&clip.joint_pos[f]);
+                return;
+            }
+        };
+        self.env.write_observations(&mut b.obs, &mut b.privileged);
+        policy.act(&b.obs, &b.privileged, &mut b.action);
+        let r = self.env.step(&b.action);
+        if r.terminated {
+            self.fell_at = Some((step + 1) as f64 * dt);
+        }
+        if let Some(k) = self.env.params().kicks.last() {
+            if k.step == self.env.step_in_episode() {
+                self.kick_shown = Some((k.step, k.delta_vel_mps));
+            }
+        }
+    }
+
+    /// The panel's picture at control step `step` with its overlay, into `buf` (w × h RGB).
+    fn draw(&mut self, step: u32, dt: f64, buf: &mut [u8], w: usize, h: usize) -> Result<()> {
+        // Show each kick's arrow for 0.4 s.
+        let kick = self
+            .kick_shown
+            .filter(|(s, _)| self.env.step_in_episode() < s + (0.4 / dt) as u32)
+            .map(|k| k.1);
+        let img = self.view.render(&self.env, kick)?;
+        buf.copy_from_slice(img);
+        let (lin, _) = self.env.base_velocity_local();
+        let c = self.env.command();
+        let mut lines = vec![
+            (self.name.clone(), WHITE),
+            (format!("t {:.1} s", (step + 1) as f64 * dt), WHITE),
+        ];
+        match &self.driver {
+            Driver::Clip(clip) => lines.push((
+                format!(
+                    "reference motion, mean speed {:.2} m/s",
+                    clip.mean_root_speed()
+                ),
+                RGBColor(140, 190, 255),
+            )),
+            Driver::Policy(_) => {
+                lines.push((
+                    format!("command vx {:+.2} vy {:+.2} yaw {:+.2}", c[0], c[1], c[2]),
+                    RGBColor(140, 190, 255),
+                ));
+                lines.push((
+                    format!("measured vx {:+.2} vy {:+.2} m/s", lin[0], lin[1]),
+                    RGBColor(140, 240, 150),
+                ));
+            }
+        }
+        if let Some(t) = self.fell_at {
+            lines.push((format!("FELL at {t:.2} s"), RGBColor(255, 80, 80)));
+        }
+        if kick.is_some() {
+            lines.push(("kick".into(), RGBColor(255, 150, 60)));
+        }
+        overlay(buf, w, h, &lines)
+    }
+}
+
+pub fn run(a: RenderArgs) -> Result<()> {
+    anyhow::ensure!(a.seconds > 0.0, "--seconds must be > 0");
+    anyhow::ensure!(
+        a.fps > 0 && a.fps <= 50,
+        "--fps must be in 1..=50 (the policy runs at 50 Hz)"
+    );
+    anyhow::ensure!(
+        a.width >= 64 && a.height >= 64 && a.width % 2 == 0 && a.height % 2 == 0,
+        "--width/--height: even numbers ≥ 64 (H.264 needs even sizes)"
+    );
+    let cfg = env_config(&a)?;
     let dt = cfg.control.policy_dt_s();
     let assets = default_assets_dir();
     let shared = EnvShared::new(cfg, &assets)?;
@@ -236,135 +371,36 @@ pub fn run(a: RenderArgs) -> Result<()> {
             kick_shown: None,
         });
     }
-    let ffmpeg = find_ffmpeg()?;
     let (w, h) = (a.width, a.height);
     let total_w = w * panels.len();
     if let Some(p) = a.out.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(p).with_context(|| format!("creating {}", p.display()))?;
     }
     let tmp = drdp_run::atomic::temp_name_keeping_extension(&a.out);
-    let mut enc = Command::new(&ffmpeg)
-        .args([
-            "-y",
-            "-loglevel",
-            "error",
-            "-f",
-            "rawvideo",
-            "-pix_fmt",
-            "rgb24",
-            "-s",
-        ])
-        .arg(format!("{total_w}x{h}"))
-        .args([
-            "-r",
-            &a.fps.to_string(),
-            "-i",
-            "-",
-            "-an",
-            "-c:v",
-            "libx264",
-            "-preset",
-            "veryfast",
-            "-crf",
-            &a.crf.to_string(),
-            "-pix_fmt",
-            "yuv420p",
-            "-movflags",
-            "+faststart",
-            "-f",
-            "mp4",
-        ])
-        .arg(&tmp)
-        .stdin(Stdio::piped())
-        .spawn()
-        .with_context(|| format!("starting {}", ffmpeg.display()))?;
+    let mut enc = spawn_encoder(&a, total_w, h, &tmp)?;
     let mut stdin = enc.stdin.take().expect("piped");
     let steps = (a.seconds / dt).round() as u32;
     let every = ((1.0 / a.fps as f64) / dt).round().max(1.0) as u32;
     let mut frame = vec![0u8; total_w * h * 3];
     let mut panel_buf = vec![0u8; w * h * 3];
-    let (mut obs, mut priv_obs, mut act) = (
-        vec![0.0f32; OBS_DIM],
-        vec![0.0f32; PRIVILEGED_DIM],
-        vec![0.0f32; ACTION_DIM],
-    );
+    let mut buffers = StepBuffers {
+        obs: vec![0.0f32; OBS_DIM],
+        privileged: vec![0.0f32; PRIVILEGED_DIM],
+        action: vec![0.0f32; ACTION_DIM],
+    };
     let t0 = Instant::now();
     let mut render_s = 0.0;
     let mut frames = 0u32;
     for step in 0..steps {
         for p in panels.iter_mut() {
-            if p.fell_at.is_some() {
-                continue;
-            }
-            let policy = match &mut p.driver {
-                Driver::Policy(policy) => policy,
-                Driver::Clip(clip) => {
-                    // The clip's frame at this time, looped; kinematics only, no physics.
-                    let n = clip.frames();
-                    let f = (((step + 1) as f64 * dt * clip.fps).round() as usize) % n;
-                    let q = p.env.data_mut().qpos_mut();
-                    q[..3].copy_from_slice(&clip.root_pos[f]);
-                    q[3..7].copy_from_slice(&clip.root_quat[f]);
-                    q[7..7 + clip.joint_pos[f].len()].copy_from_slice(&clip.joint_pos[f]);
-                    continue;
-                }
-            };
-            p.env.write_observations(&mut obs, &mut priv_obs);
-            policy.act(&obs, &priv_obs, &mut act);
-            let r = p.env.step(&act);
-            if r.terminated {
-                p.fell_at = Some((step + 1) as f64 * dt);
-            }
-            if let Some(k) = p.env.params().kicks.last() {
-                if k.step == p.env.step_in_episode() {
-                    p.kick_shown = Some((k.step, k.delta_vel_mps));
-                }
-            }
+            p.advance(step, dt, &mut buffers);
         }
         if step % every != 0 {
             continue;
         }
         let tr = Instant::now();
         for (i, p) in panels.iter_mut().enumerate() {
-            // Show each kick's arrow for 0.4 s.
-            let kick = p
-                .kick_shown
-                .filter(|(s, _)| p.env.step_in_episode() < s + (0.4 / dt) as u32)
-                .map(|k| k.1);
-            let img = p.view.render(&p.env, kick)?;
-            panel_buf.copy_from_slice(img);
-            let (lin, _) = p.env.base_velocity_local();
-            let c = p.env.command();
-            let mut lines = vec![
-                (p.name.clone(), WHITE),
-                (format!("t {:.1} s", (step + 1) as f64 * dt), WHITE),
-            ];
-            match &p.driver {
-                Driver::Clip(clip) => lines.push((
-                    format!(
-                        "reference motion, mean speed {:.2} m/s",
-                        clip.mean_root_speed()
-                    ),
-                    RGBColor(140, 190, 255),
-                )),
-                Driver::Policy(_) => {
-                    lines.push((
-                        format!("command vx {:+.2} vy {:+.2} yaw {:+.2}", c[0], c[1], c[2]),
-                        RGBColor(140, 190, 255),
-                    ));
-                    lines.push((
-                        format!("measured vx {:+.2} vy {:+.2} m/s", lin[0], lin[1]),
-                        RGBColor(140, 240, 150),
-                    ));
-                }
-            }
-            if let Some(t) = p.fell_at {
-                lines.push((format!("FELL at {t:.2} s"), RGBColor(255, 80, 80)));
-            }
-            if kick.is_some() {
-                lines.push(("kick".into(), RGBColor(255, 150, 60)));
-            }
-            overlay(&mut panel_buf, w, h, &lines)?;
+            p.draw(step, dt, &mut panel_buf, w, h)?;
             for row in 0..h {
                 let dst = (row * total_w + i * w) * 3;
                 frame[dst..dst + w * 3].copy_from_slice(&panel_buf[row * w * 3..(row + 1) * w * 3]);

@@ -10,7 +10,10 @@ use std::process::{Command, Output};
 /// `drdp motions retarget BVH --out NPZ [--json]`, run.
 fn retarget(bvh: &Path, npz: &Path, json: bool) -> Output {
     let mut c = Command::new(env!("CARGO_BIN_EXE_drdp"));
-    c.args(["motions", "retarget"]).arg(bvh).arg("--out").arg(npz);
+    c.args(["motions", "retarget"])
+        .arg(bvh)
+        .arg("--out")
+        .arg(npz);
     if json {
         c.arg("--json");
     }
