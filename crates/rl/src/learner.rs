@@ -233,40 +233,15 @@ impl Learner {
                     self.cfg.clipped_value_loss,
                 );
                 let mut total = loss.total;
-                if let Some((index, sign)) = self.action_mirror.as_ref().filter(|_| mirror_on) {
-                    // The mirrored state's action should be the mirrored action; the
-                    // original side is the target (rsl_rl detaches it too).
-                    let mirrored = self.ac.mean(&gather(&st.mirrored_obs, st.obs_dim, idx));
-                    let target = mean.detach().index_select(1, index) * sign;
-                    let sym = (mirrored - target).square().mean(Kind::Float);
-                    stats.symmetry_loss += sym.double_value(&[]);
-                    total = total + sym * self.cfg.symmetry_coef;
+                if mirror_on {
+                    if let Some(sym) = self.symmetry_loss(st, idx, &mean, &mut stats) {
+                        total = total + sym * self.cfg.symmetry_coef;
+                    }
                 }
-                if let (Some(disc), Some(sample)) = (self.disc.as_ref(), amp_batch.as_mut()) {
-                    let db = match self.amp_disc_batch {
-                        0 => mb,
-                        d => d.min(mb),
-                    };
-                    let (pol, exp) = sample(db);
-                    let pol = tensor(&pol, db, self.amp_dim);
-                    let exp = tensor(&exp, db, self.amp_dim).set_requires_grad(true);
-                    let dp = disc.forward(&pol);
-                    let de = disc.forward(&exp);
-                    let l = lsgan_loss(&de, &dp);
-                    let gp = gradient_penalty(&de, &exp);
-                    stats.disc_loss += l.double_value(&[]);
-                    stats.grad_penalty += gp.double_value(&[]);
-                    stats.disc_expert_accuracy += de
-                        .gt(0.0)
-                        .to_kind(Kind::Float)
-                        .mean(Kind::Float)
-                        .double_value(&[]);
-                    stats.disc_policy_accuracy += dp
-                        .lt(0.0)
-                        .to_kind(Kind::Float)
-                        .mean(Kind::Float)
-                        .double_value(&[]);
-                    total = total + l + gp * self.amp_grad_penalty;
+                if let Some(sample) = amp_batch.as_mut() {
+                    if let Some((l, gp)) = self.discriminator_loss(&mut **sample, mb, &mut stats) {
+                        total = total + l + gp * self.amp_grad_penalty;
+                    }
                 }
                 self.opt.zero_grad();
                 total.backward();
@@ -294,6 +269,52 @@ impl Learner {
         stats.learning_rate = self.lr;
         stats.action_std = self.ac.log_std.exp().mean(Kind::Float).double_value(&[]);
         stats
+    }
+
+    /// The mirror-symmetry loss of a minibatch: the mirrored state's action should be the
+    /// mirrored action; the original side is the target (rsl_rl detaches it too).
+    fn symmetry_loss(
+        &self,
+        st: &RolloutStorage,
+        idx: &[usize],
+        mean: &Tensor,
+        stats: &mut UpdateStats,
+    ) -> Option<Tensor> {
+        let (index, sign) = self.action_mirror.as_ref()?;
+        let mirrored = self.ac.mean(&gather(&st.mirrored_obs, st.obs_dim, idx));
+        let target = mean.detach().index_select(1, index) * sign;
+        let sym = (mirrored - target).square().mean(Kind::Float);
+        stats.symmetry_loss += sym.double_value(&[]);
+        Some(sym)
+    }
+
+    /// The discriminator's losses on one batch of policy and expert pairs — LSGAN, and the
+    /// gradient penalty on the expert side (unweighted) — with its accuracies logged; None
+    /// without AMP.
+    fn discriminator_loss(
+        &self,
+        sample: &mut dyn FnMut(usize) -> (Vec<f32>, Vec<f32>),
+        minibatch: usize,
+        stats: &mut UpdateStats,
+    ) -> Option<(Tensor, Tensor)> {
+        let disc = self.disc.as_ref()?;
+        let db = match self.amp_disc_batch {
+            0 => minibatch,
+            d => d.min(minibatch),
+        };
+        let (pol, exp) = sample(db);
+        let pol = tensor(&pol, db, self.amp_dim);
+        let exp = tensor(&exp, db, self.amp_dim).set_requires_grad(true);
+        let dp = disc.forward(&pol);
+        let de = disc.forward(&exp);
+        let l = lsgan_loss(&de, &dp);
+        let gp = gradient_penalty(&de, &exp);
+        let share = |t: Tensor| t.to_kind(Kind::Float).mean(Kind::Float).double_value(&[]);
+        stats.disc_loss += l.double_value(&[]);
+        stats.grad_penalty += gp.double_value(&[]);
+        stats.disc_expert_accuracy += share(de.gt(0.0));
+        stats.disc_policy_accuracy += share(dp.lt(0.0));
+        Some((l, gp))
     }
 
     /// True when any parameter is NaN or infinite.
