@@ -302,6 +302,47 @@ impl Retargeter {
         last
     }
 
+    /// The IK targets of frame `f`: one per keypoint track.
+    fn frame_targets(&self, traj: &KeypointTrajectory, f: usize) -> Vec<Target> {
+        traj.tracks
+            .iter()
+            .map(|tr| {
+                let (body, local) = keypoint_site(self.data.model(), &self.layout, tr.keypoint);
+                let (pos_w, rot_w) = self.weights(tr.keypoint);
+                Target {
+                    body,
+                    local,
+                    pos: tr.pos[f],
+                    quat: tr.quat.as_ref().map(|q| q[f]),
+                    pos_w,
+                    rot_w,
+                    keypoint: tr.keypoint,
+                }
+            })
+            .collect()
+    }
+
+    /// Keeps the soles on or above the floor: lifts a penetrating foot's target and re-solves,
+    /// up to three times.
+    fn lift_feet(&mut self, targets: &mut [Target]) {
+        for _ in 0..3 {
+            let mut lifted = false;
+            for t in targets.iter_mut() {
+                if matches!(t.keypoint, Keypoint::LeftFoot | Keypoint::RightFoot) {
+                    let low = self.lowest_foot_point(t.body);
+                    if low < -1e-3 {
+                        t.pos[2] -= low;
+                        lifted = true;
+                    }
+                }
+            }
+            if !lifted {
+                break;
+            }
+            self.solve(targets, self.cfg.max_iterations);
+        }
+    }
+
     /// Retargets a whole trajectory (which must have pelvis and both feet) to an H1 clip.
     pub fn retarget(
         &mut self,
@@ -340,51 +381,19 @@ impl Retargeter {
             .map(|t| (t.keypoint.name().to_string(), 0.0))
             .collect();
         for f in 0..n {
-            let mut targets: Vec<Target> = traj
-                .tracks
-                .iter()
-                .map(|tr| {
-                    let (body, local) = keypoint_site(self.data.model(), &self.layout, tr.keypoint);
-                    let (pos_w, rot_w) = self.weights(tr.keypoint);
-                    Target {
-                        body,
-                        local,
-                        pos: tr.pos[f],
-                        quat: tr.quat.as_ref().map(|q| q[f]),
-                        pos_w,
-                        rot_w,
-                        keypoint: tr.keypoint,
-                    }
-                })
-                .collect();
+            let mut targets = self.frame_targets(traj, f);
+            // The first frame has no warm start from a previous one: more iterations.
             let iterations = if f == 0 {
                 self.cfg.max_iterations * 4
             } else {
                 self.cfg.max_iterations
             };
             self.solve(&targets, iterations);
-            // Keep the soles on or above the floor: lift a penetrating foot's target and re-solve.
-            for _ in 0..3 {
-                let mut lifted = false;
-                for t in targets.iter_mut() {
-                    if matches!(t.keypoint, Keypoint::LeftFoot | Keypoint::RightFoot) {
-                        let low = self.lowest_foot_point(t.body);
-                        if low < -1e-3 {
-                            t.pos[2] -= low;
-                            lifted = true;
-                        }
-                    }
-                }
-                if !lifted {
-                    break;
-                }
-                self.solve(&targets, self.cfg.max_iterations);
-            }
+            self.lift_feet(&mut targets);
             let mut worst = (0.0f64, String::new());
             for (ti, t) in targets.iter().enumerate() {
                 let p = world_point(&self.data, t.body, &t.local);
-                let tr = traj.track(t.keypoint).unwrap();
-                let want = tr.pos[f];
+                let want = traj.track(t.keypoint).unwrap().pos[f];
                 let e = ((p[0] - want[0]).powi(2)
                     + (p[1] - want[1]).powi(2)
                     + (p[2] - want[2]).powi(2))
