@@ -191,6 +191,56 @@ fn complete(l: &dyn Lookup, target: &str) -> bool {
         .all(|s| (0..3).all(|r| l.cell(target, s, r).is_some()))
 }
 
+/// On target `t`: the best-tracking DP cell with success ≥ BEST_MIN_SUCCESS, its tracking
+/// minus the expert's.
+fn best_dp_check(ours: &dyn Lookup, paper: &dyn Lookup, t: &str) -> Check {
+    let best = |l: &dyn Lookup| -> Option<(f64, String)> {
+        let mut b: Option<(f64, String)> = None;
+        for s in l.setups() {
+            for (r, size) in PAPER_SIZES.iter().enumerate() {
+                if let Some(c) = l.cell(t, &s, r) {
+                    if c.success >= BEST_MIN_SUCCESS
+                        && b.as_ref().is_none_or(|(x, _)| c.tracking < *x)
+                    {
+                        b = Some((c.tracking, format!("{s}, {size}")));
+                    }
+                }
+            }
+        }
+        b
+    };
+    let gap = |l: &dyn Lookup| -> Option<(f64, String)> {
+        let (tr, at) = best(l)?;
+        Some((tr - l.expert_tracking(t)?, at))
+    };
+    let o = gap(ours);
+    Check {
+        what: format!(
+            "{t}: best DP ({}) tracking − expert's, m/s",
+            o.as_ref().map_or("none walks", |(_, at)| at.as_str())
+        ),
+        ours: o.as_ref().map(|(g, _)| *g),
+        paper: gap(paper).map(|(g, _)| g),
+        pass: match (&o, ours.expert_tracking(t)) {
+            (Some((g, _)), _) => Some(*g <= TRACKS_WITHIN_MPS),
+            // No DP walks: the claim fails, once every cell is in (a study still running
+            // may walk at a size it has not reached).
+            (None, Some(_)) if complete(ours, t) => Some(false),
+            _ => None,
+        },
+    }
+}
+
+/// A finding with its verdict from its checks.
+fn finding(claim: &'static str, rule: &'static str, checks: Vec<Check>) -> Finding {
+    Finding {
+        claim,
+        rule,
+        verdict: verdict(&checks),
+        checks,
+    }
+}
+
 /// The paper's six claims (paper §5; the list), each checked on `ours` with the
 /// paper's value beside every number.
 pub fn findings(ours: &dyn Lookup, paper: &dyn Lookup) -> Vec<Finding> {
@@ -211,12 +261,11 @@ pub fn findings(ours: &dyn Lookup, paper: &dyn Lookup) -> Vec<Finding> {
             ));
         }
     }
-    out.push(Finding {
-        claim: "No randomization fails at every size",
-        rule: "success ≤ 0.2 for `none` at every size, on both targets",
-        verdict: verdict(&checks),
+    out.push(finding(
+        "No randomization fails at every size",
+        "success ≤ 0.2 for `none` at every size, on both targets",
         checks,
-    });
+    ));
 
     let mut checks = Vec::new();
     for t in TARGETS {
@@ -224,12 +273,11 @@ pub fn findings(ours: &dyn Lookup, paper: &dyn Lookup) -> Vec<Finding> {
             checks.push(success_check(ours, paper, t, &s, 0, label(t, &s, 0), fails));
         }
     }
-    out.push(Finding {
-        claim: "500K fails for every setup",
-        rule: "success ≤ 0.2 for every setup at the smallest size, on both targets",
-        verdict: verdict(&checks),
+    out.push(finding(
+        "500K fails for every setup",
+        "success ≤ 0.2 for every setup at the smallest size, on both targets",
         checks,
-    });
+    ));
 
     let mut checks = Vec::new();
     for t in TARGETS {
@@ -239,12 +287,11 @@ pub fn findings(ours: &dyn Lookup, paper: &dyn Lookup) -> Vec<Finding> {
             }));
         }
     }
-    out.push(Finding {
-        claim: "Perturbations, terrain+perturbations and all reach ≥ 0.94 at 2M on both targets",
-        rule: "success ≥ 0.94 at the middle size",
-        verdict: verdict(&checks),
+    out.push(finding(
+        "Perturbations, terrain+perturbations and all reach ≥ 0.94 at 2M on both targets",
+        "success ≥ 0.94 at the middle size",
         checks,
-    });
+    ));
 
     let mut checks = Vec::new();
     for t in TARGETS {
@@ -257,12 +304,11 @@ pub fn findings(ours: &dyn Lookup, paper: &dyn Lookup) -> Vec<Finding> {
             }));
         }
     }
-    out.push(Finding {
-        claim: "Scales and init-state need 8M",
-        rule: "success < 0.5 at the middle size and ≥ 0.75 at the largest",
-        verdict: verdict(&checks),
+    out.push(finding(
+        "Scales and init-state need 8M",
+        "success < 0.5 at the middle size and ≥ 0.75 at the largest",
         checks,
-    });
+    ));
 
     let mut checks = Vec::new();
     for r in [1, 2] {
@@ -276,57 +322,21 @@ pub fn findings(ours: &dyn Lookup, paper: &dyn Lookup) -> Vec<Finding> {
             |x| x > PARTIAL.0 && x < PARTIAL.1,
         ));
     }
-    out.push(Finding {
-        claim: "Dynamics alone stays partial on the randomized target",
-        rule: "0.2 < success < 0.9 for `dynamics` at the middle and largest sizes (randomized target)",
-        verdict: verdict(&checks),
+    out.push(finding(
+        "Dynamics alone stays partial on the randomized target",
+        "0.2 < success < 0.9 for `dynamics` at the middle and largest sizes (randomized target)",
         checks,
-    });
+    ));
 
     let mut checks = Vec::new();
     for t in TARGETS {
-        let best = |l: &dyn Lookup| -> Option<(f64, String)> {
-            let mut b: Option<(f64, String)> = None;
-            for s in l.setups() {
-                for (r, size) in PAPER_SIZES.iter().enumerate() {
-                    if let Some(c) = l.cell(t, &s, r) {
-                        if c.success >= BEST_MIN_SUCCESS
-                            && b.as_ref().is_none_or(|(x, _)| c.tracking < *x)
-                        {
-                            b = Some((c.tracking, format!("{s}, {size}")));
-                        }
-                    }
-                }
-            }
-            b
-        };
-        let gap = |l: &dyn Lookup| -> Option<(f64, String)> {
-            let (tr, at) = best(l)?;
-            Some((tr - l.expert_tracking(t)?, at))
-        };
-        let o = gap(ours);
-        checks.push(Check {
-            what: format!(
-                "{t}: best DP ({}) tracking − expert's, m/s",
-                o.as_ref().map_or("none walks", |(_, at)| at.as_str())
-            ),
-            ours: o.as_ref().map(|(g, _)| *g),
-            paper: gap(paper).map(|(g, _)| g),
-            pass: match (&o, ours.expert_tracking(t)) {
-                (Some((g, _)), _) => Some(*g <= TRACKS_WITHIN_MPS),
-                // No DP walks: the claim fails, once every cell is in (a study still running
-                // may walk at a size it has not reached).
-                (None, Some(_)) if complete(ours, t) => Some(false),
-                _ => None,
-            },
-        });
+        checks.push(best_dp_check(ours, paper, t));
     }
-    out.push(Finding {
-        claim: "The best DP tracks like the expert",
-        rule: "the best-tracking DP cell with success ≥ 0.9 tracks within 0.05 m/s of the expert",
-        verdict: verdict(&checks),
+    out.push(finding(
+        "The best DP tracks like the expert",
+        "the best-tracking DP cell with success ≥ 0.9 tracks within 0.05 m/s of the expert",
         checks,
-    });
+    ));
     out
 }
 
