@@ -3,7 +3,8 @@
 use crate::metrics::{mean_std, EpisodeMetrics, Summary};
 use crate::target::Target;
 use drdp_sim::{
-    BatchPolicy, EnvShared, SimConfig, SimError, VecEnv, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM,
+    BatchPolicy, EnvShared, PrivilegedLayout, SimConfig, SimError, VecEnv, ACTION_DIM,
+    PRIVILEGED_DIM,
 };
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -102,11 +103,12 @@ pub fn evaluate_with(
             } else {
                 &venv.privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM]
             };
-            // Privileged layout: base linear velocity first, the command inside the policy
-            // observation that follows it.
-            let cmd = &p[6 + OBS_DIM - 22..6 + OBS_DIM - 19];
+            let (vel, cmd) = (
+                &p[PrivilegedLayout::BASE_LIN_VEL],
+                &p[PrivilegedLayout::COMMAND],
+            );
             ep.record(
-                [p[0], p[1]],
+                [vel[0], vel[1]],
                 [cmd[0], cmd[1]],
                 &actions[e * ACTION_DIM..(e + 1) * ACTION_DIM],
                 venv.terminated[e] == 1,
