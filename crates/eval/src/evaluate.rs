@@ -1,5 +1,6 @@
 //! `evaluate`: N environments of a target, one episode each of 10 s at the target's command,
 //! with any `BatchPolicy` (the expert, a diffusion policy, the zero policy).
+use crate::gait::{GaitSummary, GaitTracker};
 use crate::metrics::{mean_std, EpisodeMetrics, Summary};
 use crate::target::Target;
 use drdp_sim::{
@@ -26,6 +27,10 @@ pub struct EvalResult {
     /// it tells a tracking bias (slow, crabwise) from the stride's oscillation.
     #[serde(default)]
     pub mean_velocity_xy: [f64; 2],
+    /// How it walks (`gait`): none when no episode stepped. Absent from results written
+    /// before it existed.
+    #[serde(default)]
+    pub gait: Option<GaitSummary>,
 }
 
 impl std::fmt::Display for EvalResult {
@@ -46,7 +51,11 @@ impl std::fmt::Display for EvalResult {
             self.episodes,
             self.mean_velocity_xy[0],
             self.mean_velocity_xy[1]
-        )
+        )?;
+        match &self.gait {
+            Some(g) => write!(f, "; {g}"),
+            None => write!(f, "; no episode stepped"),
+        }
     }
 }
 
@@ -79,6 +88,7 @@ pub fn evaluate_with(
     let mut venv = VecEnv::new(shared, envs, seed, threads)?;
     let mut actions = vec![0.0f32; envs * ACTION_DIM];
     let mut eps = vec![EpisodeMetrics::default(); envs];
+    let mut gaits = vec![GaitTracker::default(); envs];
     for e in 0..envs {
         policy.reset_env(e);
     }
@@ -107,6 +117,15 @@ pub fn evaluate_with(
                 &p[PrivilegedLayout::BASE_LIN_VEL],
                 &p[PrivilegedLayout::COMMAND],
             );
+            if active[e] && !ended {
+                let env = venv.env(e);
+                gaits[e].record(
+                    dt,
+                    env.feet_touching_ground(),
+                    env.feet_position(),
+                    env.terrain_under_feet(),
+                );
+            }
             ep.record(
                 [vel[0], vel[1]],
                 [cmd[0], cmd[1]],
@@ -127,6 +146,7 @@ pub fn evaluate_with(
         mean_episode_length_s: mean_std(&lengths).0,
         mean_velocity_xy: [0, 1]
             .map(|i| mean_std(&eps.iter().map(|e| e.mean_velocity()[i]).collect::<Vec<_>>()).0),
+        gait: GaitSummary::of(&gaits),
     })
 }
 

@@ -13,6 +13,7 @@
 //!   paper's claims as checks with verdicts.
 pub mod compare;
 pub mod evaluate;
+pub mod gait;
 pub mod metrics;
 pub mod progress;
 pub mod report;

@@ -527,8 +527,9 @@ impl H1Env {
         t.base_contact && self.base_touches_ground()
     }
 
-    /// Whether each foot (left, right) touches the ground (plane or height field).
-    fn feet_touching_ground(&self) -> [bool; 2] {
+    /// Whether each foot (left, right) touches the ground (plane or height field), from
+    /// MuJoCo's contacts of the last step.
+    pub fn feet_touching_ground(&self) -> [bool; 2] {
         let layout = &self.shared.layout;
         let geom_body = self.data.model().geom_bodyid();
         let mut out = [false; 2];
@@ -577,6 +578,13 @@ impl H1Env {
     pub fn base_height_above_terrain(&self) -> f64 {
         let q = self.data.qpos();
         q[2] - self.terrain_height(q[0], q[1])
+    }
+
+    /// World position of each foot (left, right): the ankle body's origin.
+    pub fn feet_position(&self) -> [[f64; 3]; 2] {
+        let l = &self.shared.layout;
+        let xpos = self.data.xpos();
+        [l.left_foot_body, l.right_foot_body].map(|b| xpos[b])
     }
 
     /// Terrain height under each foot (left, right), at the ankle body's xy.
