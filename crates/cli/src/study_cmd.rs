@@ -71,7 +71,7 @@ fn render_videos(study: &Path, out: &Path, seconds: f64) -> Result<()> {
     for setup in &preset.setups {
         let name = drdp_data::Setup::parse(setup)?.name().to_string();
         let dir = study.join("dp").join(format!("{name}-{size}-s{seed}"));
-        if dir.join(drdp_eval::study::TRAIN_DONE).exists() {
+        if drdp_run::marker::is_set(&dir, drdp_run::marker::TRAIN_DONE) {
             jobs.push((format!("dp_{name}_{size}"), format!("dp:{}", dir.display())));
         }
     }

@@ -569,7 +569,7 @@ impl Study {
                 .ok()
                 .flatten()
                 .is_some_and(|m| m.complete),
-            Stage::Train(i) => self.dp_dir(i).join(TRAIN_DONE).exists(),
+            Stage::Train(i) => drdp_run::marker::is_set(&self.dp_dir(i), TRAIN_DONE),
             Stage::Eval(i) => read_eval(&self.eval_file(i)).is_ok(),
         }
     }

@@ -58,16 +58,7 @@ impl From<drdp_run::RunError> for CheckpointError {
     }
 }
 
-/// Fills `dir` through `write` (given a staging folder) and swaps it in whole
-/// (`drdp_run::atomic::commit_dir`).
-pub fn write_dir_atomically(
-    dir: &Path,
-    write: impl FnOnce(&Path) -> Result<(), CheckpointError>,
-) -> Result<(), CheckpointError> {
-    drdp_run::atomic::commit_dir(dir, write)
-}
-
-/// A folder `write_dir_atomically` wrote, put back whole if a kill fell inside the swap.
+/// A folder `drdp_run::atomic::commit_dir` wrote, put back whole if a kill fell inside the swap.
 pub fn recover_dir(dir: &Path) -> Result<(), CheckpointError> {
     Ok(drdp_run::atomic::recover_dir(dir)?)
 }

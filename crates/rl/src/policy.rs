@@ -61,7 +61,7 @@ impl ExpertPolicy {
         meta: &PolicyMeta,
         env: &SimConfig,
     ) -> Result<(), CheckpointError> {
-        crate::checkpoint::write_dir_atomically(dir, |tmp| {
+        drdp_run::atomic::commit_dir(dir, |tmp| {
             write_tensors(&tmp.join("policy.safetensors"), &actor)?;
             write_json(&tmp.join("policy.json"), meta)?;
             std::fs::write(tmp.join("env.toml"), env.to_toml()).map_err(|e| err(tmp, e))

@@ -7,8 +7,7 @@
 //! environments the same way, so it continues exactly as the uninterrupted run would.
 use crate::amp::{style_reward, ReplayBuffer};
 use crate::checkpoint::{
-    err, read_json, read_tensors, write_dir_atomically, write_json, write_tensors, CheckpointError,
-    NormalizerState,
+    err, read_json, read_tensors, write_json, write_tensors, CheckpointError, NormalizerState,
 };
 use crate::config::AmpNormalizer;
 use crate::config::{AmpConfig, ExpertConfig};
@@ -689,7 +688,7 @@ impl Runner {
             replay_head: self.replay.as_ref().map_or(0, |r| r.head),
             replay_len: self.replay.as_ref().map_or(0, |r| r.len),
         };
-        write_dir_atomically(dir, |tmp| {
+        drdp_run::atomic::commit_dir(dir, |tmp| -> Result<(), CheckpointError> {
             write_tensors(&tmp.join("model.safetensors"), &tensors)?;
             write_json(&tmp.join("state.json"), &st)?;
             std::fs::write(tmp.join("config.toml"), self.cfg.to_toml()).map_err(|e| err(tmp, e))?;

@@ -75,25 +75,16 @@ pub fn write_file_with(
     path: &Path,
     write: impl FnOnce(&Path) -> std::result::Result<(), String>,
 ) -> Result<()> {
-    write_to_temp(path, &temp_name(path), write)
-}
-
-/// As [`write_file_with`] with the temp name chosen by the caller (see
-/// [`temp_name_keeping_extension`]).
-pub fn write_to_temp(
-    path: &Path,
-    tmp: &Path,
-    write: impl FnOnce(&Path) -> std::result::Result<(), String>,
-) -> Result<()> {
     create_parent(path)?;
-    if let Err(e) = write(tmp) {
-        let _ = std::fs::remove_file(tmp);
+    let tmp = temp_name(path);
+    if let Err(e) = write(&tmp) {
+        let _ = std::fs::remove_file(&tmp);
         return Err(RunError::new(
-            tmp,
+            &tmp,
             format!("write failed (disk full?): {e}"),
         ));
     }
-    publish(tmp, path)
+    publish(&tmp, path)
 }
 
 /// Makes a finished temp file `tmp` (written by another process, say ffmpeg) the file `path`:

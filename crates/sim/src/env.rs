@@ -602,35 +602,28 @@ impl H1Env {
         let qpos = self.data.qpos();
         let qvel = self.data.qvel();
         let q0 = &self.shared.cfg.control.default_joint_pos_rad;
-        let put = |seg: &mut [f32], v: &mut dyn Iterator<Item = f64>| {
+        // A plain generic function (not a closure over `dyn Iterator`): this runs for every
+        // env at every control step.
+        fn put(seg: &mut [f32], v: impl IntoIterator<Item = f64>) {
             seg.iter_mut().zip(v).for_each(|(o, v)| *o = v as f32);
-        };
-        put(&mut obs[ObsLayout::GRAVITY], &mut g.iter().copied());
+        }
+        put(&mut obs[ObsLayout::GRAVITY], g);
         put(
             &mut obs[ObsLayout::JOINT_POS],
-            &mut (0..NUM_JOINTS).map(|j| qpos[QPOS_JOINTS + j] - q0[j]),
+            (0..NUM_JOINTS).map(|j| qpos[QPOS_JOINTS + j] - q0[j]),
         );
         put(
             &mut obs[ObsLayout::JOINT_VEL],
-            &mut (0..NUM_JOINTS).map(|j| qvel[QVEL_JOINTS + j]),
+            (0..NUM_JOINTS).map(|j| qvel[QVEL_JOINTS + j]),
         );
-        put(
-            &mut obs[ObsLayout::COMMAND],
-            &mut self.command.iter().copied(),
-        );
+        put(&mut obs[ObsLayout::COMMAND], self.command);
         put(
             &mut obs[ObsLayout::PREV_ACTION],
-            &mut self.last_action.iter().map(|&v| v as f64),
+            self.last_action.iter().map(|&v| v as f64),
         );
         let (lin, ang) = self.base_velocity_local();
-        put(
-            &mut privileged[PrivilegedLayout::BASE_LIN_VEL],
-            &mut lin.iter().copied(),
-        );
-        put(
-            &mut privileged[PrivilegedLayout::BASE_ANG_VEL],
-            &mut ang.iter().copied(),
-        );
+        put(&mut privileged[PrivilegedLayout::BASE_LIN_VEL], lin);
+        put(&mut privileged[PrivilegedLayout::BASE_ANG_VEL], ang);
         privileged[PrivilegedLayout::POLICY_OBS].copy_from_slice(&obs[..OBS_DIM]);
     }
 
