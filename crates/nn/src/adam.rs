@@ -92,8 +92,15 @@ impl Adam {
 
     /// Global gradient norm, clipped to `max_norm` (if > 0); returns the norm before clipping.
     pub fn clip_grad_norm(&mut self, max_norm: f64) -> f64 {
+        self.clip_grad_norm_of(max_norm, |_| true)
+    }
+
+    /// `clip_grad_norm` over the parameters whose name `select` accepts only (one network of
+    /// several sharing this optimizer); the others' gradients are left as they are.
+    pub fn clip_grad_norm_of(&mut self, max_norm: f64, select: impl Fn(&str) -> bool) -> f64 {
+        let chosen = || self.params.iter().filter(|(n, _)| select(n));
         let mut total = 0.0;
-        for (_, p) in &self.params {
+        for (_, p) in chosen() {
             let g = p.grad();
             if g.defined() {
                 total += g.square().sum(tch::Kind::Double).double_value(&[]);
@@ -102,7 +109,7 @@ impl Adam {
         let norm = total.sqrt();
         if max_norm > 0.0 && norm > max_norm {
             let scale = max_norm / (norm + 1e-6);
-            for (_, p) in &self.params {
+            for (_, p) in chosen() {
                 let mut g = p.grad();
                 if g.defined() {
                     let _ = g.f_mul_scalar_(scale);
@@ -113,16 +120,23 @@ impl Adam {
     }
 
     pub fn step(&mut self, lr: f64) {
+        self.step_with(|_| lr)
+    }
+
+    /// One step with a learning rate per parameter (`lr(name)`), e.g. a discriminator that
+    /// learns at its own fixed rate beside a policy whose rate the KL adapts.
+    pub fn step_with(&mut self, lr: impl Fn(&str) -> f64) {
         self.step += 1;
         let (b1, b2) = (self.beta1, self.beta2);
         let bc1 = 1.0 - b1.powi(self.step as i32);
         let bc2 = 1.0 - b2.powi(self.step as i32);
         tch::no_grad(|| {
-            for (i, (_, p)) in self.params.iter_mut().enumerate() {
+            for (i, (name, p)) in self.params.iter_mut().enumerate() {
                 let g = p.grad();
                 if !g.defined() {
                     continue;
                 }
+                let lr = lr(name);
                 let wd = self.weight_decay[i];
                 let g = if wd > 0.0 && !self.decoupled {
                     &g + &*p * wd
@@ -172,6 +186,25 @@ mod tests {
             .unwrap();
         assert_eq!(other.v[0].double_value(&[0]), opt.v[0].double_value(&[0]));
         assert_eq!(other.m[0].double_value(&[0]), opt.m[0].double_value(&[0]));
+    }
+
+    #[test]
+    fn per_parameter_rates_and_clipping_leave_the_others_alone() {
+        let a = Tensor::from_slice(&[1.0f32]).set_requires_grad(true);
+        let b = Tensor::from_slice(&[1.0f32]).set_requires_grad(true);
+        let mut opt = Adam::new(
+            vec![("a".into(), a.shallow_clone()), ("b".into(), b.shallow_clone())],
+            |_| 0.0,
+        );
+        (&a * 30.0 + &b * 40.0).sum(tch::Kind::Float).backward();
+        // Clipping `a` alone: its gradient 30 → 1, `b` keeps 40 (the global norm was 50).
+        let norm = opt.clip_grad_norm_of(1.0, |n| n == "a");
+        assert!((norm - 30.0).abs() < 1e-9, "{norm}");
+        assert!((a.grad().double_value(&[0]) - 1.0).abs() < 1e-6);
+        assert_eq!(b.grad().double_value(&[0]), 40.0);
+        opt.step_with(|n| if n == "a" { 0.1 } else { 0.01 });
+        assert!((a.detach().double_value(&[0]) - 0.9).abs() < 1e-6);
+        assert!((b.detach().double_value(&[0]) - 0.99).abs() < 1e-6);
     }
 
     #[test]

@@ -142,6 +142,12 @@ pub struct AmpConfig {
     /// policy alike, while the discriminator trains (0: none). It blurs differences finer than
     /// σ, so D cannot separate the two on a feature the clips hold nearly constant.
     pub input_noise_std: f64,
+    /// The discriminator's own fixed Adam learning rate, its gradients unclipped
+    /// (AMP_for_hardware clips only the actor-critic's); 0: it shares the PPO step — the
+    /// KL-adapted rate and the global gradient clip over both networks (the old behaviour).
+    /// The KL schedule knows nothing of the discriminator, and the clip let D's large
+    /// penalty gradients shrink every PPO step.
+    pub disc_learning_rate: f64,
 }
 
 impl Default for AmpConfig {
@@ -161,6 +167,7 @@ impl Default for AmpConfig {
             normalizer: AmpNormalizer::Expert,
             min_feature_std: 0.0,
             input_noise_std: 0.0,
+            disc_learning_rate: 0.0,
         }
     }
 }
@@ -279,6 +286,12 @@ impl ExpertConfig {
         }
         if !(a.input_noise_std >= 0.0 && a.input_noise_std.is_finite()) {
             return bad("amp.input_noise_std", "must be ≥ 0 (0: no instance noise)");
+        }
+        if !(a.disc_learning_rate >= 0.0 && a.disc_learning_rate < 1.0) {
+            return bad(
+                "amp.disc_learning_rate",
+                "must be in [0, 1) (0: share the PPO learning rate), e.g. 1e-5",
+            );
         }
         if a.disc_hidden.is_empty() || a.disc_hidden.iter().any(|&h| h <= 0) {
             return bad("amp.disc_hidden", "needs positive layer sizes");

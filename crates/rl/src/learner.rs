@@ -20,6 +20,8 @@ pub struct Learner {
     pub amp_grad_penalty: f64,
     /// Pairs per discriminator step (0: the minibatch size).
     pub amp_disc_batch: usize,
+    /// The discriminator's own learning rate (0: it shares `lr` and the clip).
+    pub disc_lr: f64,
     pub obs_dim: usize,
     pub critic_dim: usize,
     pub act_dim: usize,
@@ -51,6 +53,15 @@ pub struct UpdateStats {
     /// Mean squared mirror mismatch of the actor's mean (0 when the loss is off).
     #[serde(default)]
     pub symmetry_loss: f64,
+    /// Mean gradient norm before clipping: of both networks, or of the actor-critic alone
+    /// when the discriminator has its own rate.
+    #[serde(default)]
+    pub grad_norm: f64,
+}
+
+/// The discriminator's parameters (named by `Discriminator::new` under `disc.`).
+fn is_disc(name: &str) -> bool {
+    name.starts_with("disc.")
 }
 
 pub fn tensor(data: &[f32], rows: usize, cols: usize) -> Tensor {
@@ -115,6 +126,7 @@ impl Learner {
             cfg: cfg.clone(),
             amp_grad_penalty: amp.map_or(0.0, |(a, _)| a.grad_penalty),
             amp_disc_batch: amp.map_or(0, |(a, _)| a.disc_batch),
+            disc_lr: amp.map_or(0.0, |(a, _)| a.disc_learning_rate),
             obs_dim,
             critic_dim,
             act_dim,
@@ -245,8 +257,17 @@ impl Learner {
                 }
                 self.opt.zero_grad();
                 total.backward();
-                self.opt.clip_grad_norm(self.cfg.max_grad_norm);
-                self.opt.step(self.lr);
+                if self.disc_lr > 0.0 {
+                    let (ppo_lr, disc_lr) = (self.lr, self.disc_lr);
+                    stats.grad_norm += self
+                        .opt
+                        .clip_grad_norm_of(self.cfg.max_grad_norm, |n| !is_disc(n));
+                    self.opt
+                        .step_with(|n| if is_disc(n) { disc_lr } else { ppo_lr });
+                } else {
+                    stats.grad_norm += self.opt.clip_grad_norm(self.cfg.max_grad_norm);
+                    self.opt.step(self.lr);
+                }
                 stats.surrogate += loss.surrogate;
                 stats.value_loss += loss.value;
                 stats.entropy += loss.entropy;
@@ -263,6 +284,7 @@ impl Learner {
             &mut stats.disc_expert_accuracy,
             &mut stats.disc_policy_accuracy,
             &mut stats.symmetry_loss,
+            &mut stats.grad_norm,
         ] {
             *v /= count;
         }

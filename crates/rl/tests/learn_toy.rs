@@ -168,3 +168,71 @@ fn symmetry_loss_makes_the_actor_equivariant() {
         "{before_off} → {after_off} without the loss"
     );
 }
+
+/// Flattened weights of the parameters whose names start with `prefix`, in name order.
+fn weights(learner: &Learner, prefix: &str) -> Vec<f32> {
+    let vars = learner.vs.variables();
+    let mut names: Vec<&String> = vars.keys().filter(|n| n.starts_with(prefix)).collect();
+    names.sort();
+    names
+        .iter()
+        .flat_map(|n| Vec::<f32>::try_from(&vars[*n].flatten(0, -1)).unwrap())
+        .collect()
+}
+
+/// After one PPO + AMP update on a toy task, with the discriminator's gradient penalty
+/// weighted `penalty` and its learning rate `disc_lr` (0: shared with PPO): the actor's
+/// weights, and the largest change of any discriminator weight over the update's steps.
+fn after_one_amp_update(disc_lr: f64, penalty: f64) -> (Vec<f32>, f32, usize) {
+    use drdp_rl::config::AmpConfig;
+    let cfg = PpoConfig {
+        num_envs: 32,
+        steps_per_env: 4,
+        hidden: vec![16, 16],
+        ..PpoConfig::default()
+    };
+    let amp = AmpConfig {
+        disc_hidden: vec![16],
+        grad_penalty: penalty,
+        disc_learning_rate: disc_lr,
+        ..AmpConfig::default()
+    };
+    let mut learner = Learner::new(2, 2, 2, &cfg, Some((&amp, 4)), 0);
+    let disc_before = weights(&learner, "disc.");
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut st = RolloutStorage::new(cfg.steps_per_env, cfg.num_envs, 2, 2, 2);
+    fill_rollouts(&learner, &mut st, &mut rng, |x, a| -(a[0] - x[0]).abs(), true, false);
+    let mut pair_rng = ChaCha8Rng::seed_from_u64(4);
+    let mut sample = |n: usize| {
+        let mut draw = |shift: f32| -> Vec<f32> {
+            (0..n * 4)
+                .map(|_| pair_rng.random_range(-1.0..1.0f32) * 3.0 + shift)
+                .collect()
+        };
+        (draw(-1.0), draw(1.0))
+    };
+    learner.update(&st, &mut rng, Some(&mut sample));
+    let disc_move = weights(&learner, "disc.")
+        .iter()
+        .zip(&disc_before)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f32::max);
+    (weights(&learner, "actor."), disc_move, cfg.epochs * cfg.minibatches)
+}
+
+#[test]
+fn a_separate_discriminator_rate_frees_the_ppo_step_from_the_discriminator() {
+    tch::set_num_threads(1);
+    // Shared (the old behaviour): the global clip spans both networks, so a larger penalty
+    // gradient on the discriminator shrinks the actor's step.
+    let (a, _, _) = after_one_amp_update(0.0, 1.0);
+    let (b, shared_move, _) = after_one_amp_update(0.0, 1e4);
+    assert_ne!(a, b, "shared clipping: the penalty should reach the actor");
+    // Separate rate: the actor's update is the same whatever the discriminator's loss, and
+    // the discriminator moves at its own (here 100× smaller) rate: Adam steps ≲ lr each.
+    let (c, _, _) = after_one_amp_update(1e-5, 1.0);
+    let (d, own_move, steps) = after_one_amp_update(1e-5, 1e4);
+    assert_eq!(c, d, "separate rate: the discriminator leaked into the PPO step");
+    assert!(own_move > 0.0 && own_move <= 3.0 * 1e-5 * steps as f32, "{own_move}");
+    assert!(shared_move > 10.0 * own_move, "{shared_move} vs {own_move}");
+}
