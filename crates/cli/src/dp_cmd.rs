@@ -299,13 +299,18 @@ fn eval(a: EvalArgs) -> Result<()> {
             .ok_or_else(|| anyhow::anyhow!("--ddim-spacing {sp}: use leading or trailing"))?;
     }
     policy.use_bf16_weights(a.bf16_weights);
-    let r = drdp_eval::evaluate(
+    let assets = drdp_sim::default_assets_dir();
+    let cfg = target.config()?;
+    let reference = drdp_eval::Reference::shipped_for(&cfg, &assets)?;
+    let r = drdp_eval::evaluate_against(
         &mut policy,
         target,
+        cfg,
         a.envs,
         a.seed,
         a.threads,
-        &drdp_sim::default_assets_dir(),
+        &assets,
+        Some(&reference),
     )?;
     if a.json {
         println!("{}", serde_json::to_string(&r)?);

@@ -61,19 +61,25 @@ pub struct Episodes {
 }
 
 impl Episodes {
-    /// Evaluates `policy` on `target`, under `cfg` when given (else the target's preset).
+    /// Evaluates `policy` on `target`, under `cfg` when given (else the target's preset);
+    /// with `style`, also against the shipped clip nearest the command.
     fn evaluate(
         &self,
         policy: &mut ExpertPolicy,
         target: Target,
         cfg: Option<drdp_sim::SimConfig>,
+        style: bool,
     ) -> Result<drdp_eval::EvalResult> {
         let assets = self.assets.clone().unwrap_or_else(default_assets_dir);
         let cfg = match cfg {
             Some(c) => c,
             None => target.config()?,
         };
-        Ok(drdp_eval::evaluate_with(
+        let reference = match style {
+            true => Some(drdp_eval::Reference::shipped_for(&cfg, &assets)?),
+            false => None,
+        };
+        Ok(drdp_eval::evaluate_against(
             policy,
             target,
             cfg,
@@ -81,6 +87,7 @@ impl Episodes {
             self.seed,
             self.threads,
             &assets,
+            reference.as_ref(),
         )?)
     }
 }
@@ -227,7 +234,7 @@ fn eval(a: EvalArgs) -> Result<()> {
         }
         None => None,
     };
-    let result = a.episodes.evaluate(&mut policy, target, cfg)?;
+    let result = a.episodes.evaluate(&mut policy, target, cfg, true)?;
     if a.json {
         println!("{}", serde_json::to_string(&result)?);
     } else {
@@ -318,7 +325,7 @@ fn rank(a: RankArgs) -> Result<()> {
         let path = dir.join(s);
         let mut policy = ExpertPolicy::load(&path)
             .with_context(|| format!("loading the expert from {}", path.display()))?;
-        let result = a.episodes.evaluate(&mut policy, target, None)?;
+        let result = a.episodes.evaluate(&mut policy, target, None, false)?;
         let r = Ranked {
             snapshot: s.clone(),
             result,

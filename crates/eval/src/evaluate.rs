@@ -2,6 +2,7 @@
 //! with any `BatchPolicy` (the expert, a diffusion policy, the zero policy).
 use crate::gait::{GaitSummary, GaitTracker};
 use crate::metrics::{mean_std, EpisodeMetrics, Summary};
+use crate::reference::{Reference, StyleDistance};
 use crate::target::Target;
 use drdp_sim::{
     BatchPolicy, EnvShared, PrivilegedLayout, SimConfig, SimError, VecEnv, ACTION_DIM,
@@ -31,6 +32,10 @@ pub struct EvalResult {
     /// before it existed.
     #[serde(default)]
     pub gait: Option<GaitSummary>,
+    /// How far its AMP-feature transitions lie from the reference clip's, with that clip's
+    /// own gait (`evaluate_against` with a reference; absent otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub style: Option<StyleDistance>,
 }
 
 impl std::fmt::Display for EvalResult {
@@ -53,8 +58,12 @@ impl std::fmt::Display for EvalResult {
             self.mean_velocity_xy[1]
         )?;
         match &self.gait {
-            Some(g) => write!(f, "; {g}"),
-            None => write!(f, "; no episode stepped"),
+            Some(g) => write!(f, "; {g}")?,
+            None => write!(f, "; no episode stepped")?,
+        }
+        match &self.style {
+            Some(s) => write!(f, "; {s}"),
+            None => Ok(()),
         }
     }
 }
@@ -82,6 +91,24 @@ pub fn evaluate_with(
     threads: usize,
     assets: &Path,
 ) -> Result<EvalResult, SimError> {
+    evaluate_against(policy, target, cfg, envs, seed, threads, assets, None)
+}
+
+/// As `evaluate_with`, and with a `reference` clip also the style distance: every (s, s′)
+/// AMP-feature transition of an episode still running, against the clip's. The features
+/// are computed after the step's gait and metrics are read (their kinematics refresh does
+/// not change the physics), so every other number equals `evaluate_with`'s.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_against(
+    policy: &mut dyn BatchPolicy,
+    target: Target,
+    cfg: SimConfig,
+    envs: usize,
+    seed: u64,
+    threads: usize,
+    assets: &Path,
+    reference: Option<&Reference>,
+) -> Result<EvalResult, SimError> {
     let steps = cfg.episode_steps();
     let dt = cfg.control.policy_dt_s();
     let shared: Arc<EnvShared> = EnvShared::new(cfg, assets)?;
@@ -93,6 +120,15 @@ pub fn evaluate_with(
         policy.reset_env(e);
     }
     let mut active = vec![true; envs];
+    let features = reference.map(|_| drdp_motion::amp::feature_hook(venv.env(0).shared().layout.clone()));
+    let fd = drdp_motion::AMP_FEATURE_DIM;
+    let mut state_features = vec![0.0f32; envs * fd];
+    let mut pairs: Vec<f32> = Vec::new();
+    if let Some(hook) = &features {
+        for e in 0..envs {
+            hook(venv.env_mut(e), &mut state_features[e * fd..(e + 1) * fd]);
+        }
+    }
     for _ in 0..steps {
         // One episode per env: an env whose episode ended is no longer stepped (its reset
         // copy would be discarded), and the evaluation stops once every episode is over. The
@@ -133,6 +169,12 @@ pub fn evaluate_with(
                 venv.terminated[e] == 1,
                 venv.timed_out[e] == 1,
             );
+            if let (Some(hook), true) = (&features, active[e] && !ended) {
+                let s = &mut state_features[e * fd..(e + 1) * fd];
+                pairs.extend_from_slice(s);
+                hook(venv.env_mut(e), s);
+                pairs.extend_from_slice(s);
+            }
         }
     }
     let s = Summary::of_episodes(&eps);
@@ -147,6 +189,7 @@ pub fn evaluate_with(
         mean_velocity_xy: [0, 1]
             .map(|i| mean_std(&eps.iter().map(|e| e.mean_velocity()[i]).collect::<Vec<_>>()).0),
         gait: GaitSummary::of(&gaits),
+        style: reference.and_then(|r| r.distance(&pairs)),
     })
 }
 

@@ -3,11 +3,13 @@
 //! Every source produces a `KeypointTrajectory` (`keypoints`): the gait synthesizer (`synth`)
 //! and BVH mocap import (`bvh`). `retarget` solves IK on H1 to turn keypoints into a `Clip`
 //! (`clip`, saved as `.npz`). `amp` maps simulator states to discriminator features and
-//! `library` holds clips for transition sampling and reference-state init.
+//! `library` holds clips for transition sampling and reference-state init; `feature_stats`
+//! measures how far two feature distributions lie apart (Fréchet distance).
 pub mod amp;
 pub mod bvh;
 pub mod clip;
 pub mod error;
+pub mod feature_stats;
 pub mod h1_points;
 pub mod keypoints;
 pub mod library;

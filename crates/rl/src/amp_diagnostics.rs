@@ -4,6 +4,7 @@
 //! best single-feature threshold accuracy (a feature that alone separates the two reaches
 //! 1.0), and the Fréchet distance of the group's Gaussians.
 use crate::normalizer::Normalizer;
+use drdp_motion::feature_stats::frechet_distance;
 use drdp_motion::{MotionLibrary, AMP_FEATURE_DIM};
 use drdp_sim::{BatchPolicy, EnvShared, SimConfig, ACTION_DIM};
 use std::ops::Range;
@@ -225,36 +226,6 @@ pub fn best_threshold_accuracy(a: &[f64], b: &[f64]) -> f64 {
     best
 }
 
-/// Fréchet distance² between the Gaussians fitted to the rows of `a` and `b` (`dim` wide):
-/// |μa − μb|² + tr(Σa + Σb − 2 (Σa^½ Σb Σa^½)^½).
-pub fn frechet_distance(a: &[f32], b: &[f32], dim: usize) -> f64 {
-    let fit = |x: &[f32]| {
-        let n = (x.len() / dim) as i64;
-        let t = Tensor::from_slice(x)
-            .view([n, dim as i64])
-            .to_kind(Kind::Double);
-        let mu = t.mean_dim(0, false, Kind::Double);
-        let c = &t - &mu;
-        let cov = c.transpose(0, 1).matmul(&c) / (n as f64);
-        (mu, cov)
-    };
-    let (ma, ca) = fit(a);
-    let (mb, cb) = fit(b);
-    let sqrt_psd = |m: &Tensor| {
-        let (w, v) = m.linalg_eigh("L");
-        let w = w.clamp_min(0.0).sqrt();
-        v.matmul(&w.diag_embed(0, -2, -1))
-            .matmul(&v.transpose(0, 1))
-    };
-    let sa = sqrt_psd(&ca);
-    let inner = sa.matmul(&cb).matmul(&sa);
-    let (w, _) = inner.linalg_eigh("L");
-    let tr_sqrt = w.clamp_min(0.0).sqrt().sum(Kind::Double).double_value(&[]);
-    let d_mu = (ma - mb).square().sum(Kind::Double).double_value(&[]);
-    let tr = ca.trace().double_value(&[]) + cb.trace().double_value(&[]);
-    (d_mu + tr - 2.0 * tr_sqrt).max(0.0)
-}
-
 /// Per-group statistics of `policy` vs `reference` pairs (raw features), both normalized with
 /// `norm` as the discriminator sees them.
 pub fn compare(policy: &[f32], reference: &[f32], norm: &Normalizer) -> Vec<GroupStat> {
@@ -301,19 +272,6 @@ pub fn compare(policy: &[f32], reference: &[f32], norm: &Normalizer) -> Vec<Grou
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn frechet_is_zero_for_one_distribution_and_the_squared_shift_for_a_shifted_one() {
-        let _g = drdp_nn::rng::hold(3);
-        let a = Vec::<f32>::try_from(Tensor::randn([4000 * 3], tch::kind::FLOAT_CPU)).unwrap();
-        assert!(frechet_distance(&a, &a, 3) < 1e-9);
-        let shifted: Vec<f32> = a
-            .chunks(3)
-            .flat_map(|r| [r[0] + 2.0, r[1], r[2] - 1.0])
-            .collect();
-        let d = frechet_distance(&a, &shifted, 3);
-        assert!((d - 5.0).abs() < 1e-6, "{d}");
-    }
 
     #[test]
     fn threshold_accuracy_is_one_for_separated_classes_and_a_half_for_equal_ones() {
