@@ -50,20 +50,20 @@ pub struct TrainArgs {
 #[derive(Args)]
 pub struct Episodes {
     #[arg(long, default_value_t = 100)]
-    envs: usize,
+    pub(crate) envs: usize,
     /// Seeds the episodes' terrains, parameters and pushes.
     #[arg(long, default_value_t = 0)]
-    seed: u64,
+    pub(crate) seed: u64,
     #[arg(long, default_value_t = 2)]
-    threads: usize,
+    pub(crate) threads: usize,
     #[arg(long)]
-    assets: Option<PathBuf>,
+    pub(crate) assets: Option<PathBuf>,
 }
 
 impl Episodes {
     /// Evaluates `policy` on `target`, under `cfg` when given (else the target's preset);
     /// with `style`, also against the shipped clip nearest the command.
-    fn evaluate(
+    pub(crate) fn evaluate(
         &self,
         policy: &mut ExpertPolicy,
         target: Target,
@@ -139,25 +139,25 @@ pub struct FeaturesArgs {
 #[derive(Args)]
 pub struct RankArgs {
     /// The run folder (holding snapshots/it-NNNNN/).
-    run: PathBuf,
+    pub(crate) run: PathBuf,
     #[arg(long, default_value = "randomized")]
-    target: String,
+    pub(crate) target: String,
     #[command(flatten)]
-    episodes: Episodes,
+    pub(crate) episodes: Episodes,
     /// The best snapshot is the best-tracking one among those with at least this success
     /// rate (the most successful one when none reaches it).
     #[arg(long, default_value_t = 0.95)]
-    min_success: f64,
+    pub(crate) min_success: f64,
     /// Print the ranking as JSON lines instead of a table.
     #[arg(long)]
-    json: bool,
+    pub(crate) json: bool,
 }
 
 pub fn run(cmd: ExpertCommand) -> Result<()> {
     match cmd {
         ExpertCommand::Train(a) => train(a),
         ExpertCommand::Eval(a) => eval(a),
-        ExpertCommand::Rank(a) => rank(a),
+        ExpertCommand::Rank(a) => crate::expert_rank::rank(a),
         ExpertCommand::Features(a) => features(a),
         ExpertCommand::Plot { run } => {
             let png = crate::plot::expert_curves(&run)?;
@@ -211,6 +211,17 @@ fn train(a: TrainArgs) -> Result<()> {
         runner.env_steps,
         a.out.join("policy").display()
     );
+    if runner.cfg.rank.enabled {
+        eprintln!(
+            "ranking the snapshots ({} on {}, validation seed {})",
+            runner.cfg.rank.envs,
+            runner.cfg.rank.targets.join(" and "),
+            runner.cfg.rank.seed
+        );
+        let table = crate::expert_rank::rank_run(&a.out, &runner.cfg.rank, Some(&assets))?;
+        println!("{table}");
+        eprintln!("best policy in {}", a.out.join("best").display());
+    }
     Ok(())
 }
 
@@ -241,160 +252,6 @@ fn eval(a: EvalArgs) -> Result<()> {
         println!("{result}");
     }
     Ok(())
-}
-
-#[derive(serde::Serialize, serde::Deserialize)]
-struct Ranked {
-    snapshot: String,
-    result: drdp_eval::EvalResult,
-}
-
-/// The index of the best entry: lowest tracking error among those with success ≥
-/// `min_success`, else the highest success (ties: lower tracking).
-fn best_snapshot(results: &[&drdp_eval::EvalResult], min_success: f64) -> Option<usize> {
-    let (success, tracking) = (
-        |i: &usize| results[*i].metrics.success_rate,
-        |i: &usize| results[*i].metrics.tracking,
-    );
-    let reaching = |i: &usize| success(i) >= min_success;
-    if (0..results.len()).any(|i| reaching(&i)) {
-        (0..results.len())
-            .filter(reaching)
-            .min_by(|a, b| tracking(a).total_cmp(&tracking(b)))
-    } else {
-        (0..results.len()).min_by(|a, b| {
-            success(b)
-                .total_cmp(&success(a))
-                .then(tracking(a).total_cmp(&tracking(b)))
-        })
-    }
-}
-
-fn rank(a: RankArgs) -> Result<()> {
-    let target = Target::parse(&a.target)?;
-    let dir = a.run.join("snapshots");
-    let mut snaps: Vec<String> = std::fs::read_dir(&dir)
-        .with_context(|| {
-            format!(
-                "{}: no snapshots (train with `runner.keep_snapshots = true`)",
-                dir.display()
-            )
-        })?
-        .filter_map(|e| e.ok())
-        .filter(|e| e.path().join("policy").is_dir())
-        .filter_map(|e| e.file_name().into_string().ok())
-        .filter(|n| n.starts_with("it-"))
-        .collect();
-    snaps.sort();
-    anyhow::ensure!(
-        !snaps.is_empty(),
-        "{}: no snapshot folders (it-NNNNN/policy)",
-        dir.display()
-    );
-    let cache = dir.join(format!(
-        "ranking-{}-{}-{}.jsonl",
-        target.name(),
-        a.episodes.envs,
-        a.episodes.seed
-    ));
-    // Earlier results; an unreadable line (a killed write) is dropped and redone.
-    let mut done: Vec<Ranked> = std::fs::read_to_string(&cache)
-        .unwrap_or_default()
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect();
-    done.retain(|r| snaps.contains(&r.snapshot));
-    let todo: Vec<&String> = snaps
-        .iter()
-        .filter(|s| !done.iter().any(|r| &r.snapshot == *s))
-        .collect();
-    let text: String = done
-        .iter()
-        .map(|r| serde_json::to_string(r).expect("serializes") + "\n")
-        .collect();
-    drdp_run::atomic::write_file(&cache, text.as_bytes())?;
-    let bar = ProgressBar::new(todo.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:30} {pos}/{len} snapshots {elapsed_precise} eta {eta} {msg}",
-        )
-        .expect("template"),
-    );
-    for s in todo {
-        bar.set_message(s.clone());
-        let path = dir.join(s);
-        let mut policy = ExpertPolicy::load(&path)
-            .with_context(|| format!("loading the expert from {}", path.display()))?;
-        let result = a.episodes.evaluate(&mut policy, target, None, false)?;
-        let r = Ranked {
-            snapshot: s.clone(),
-            result,
-        };
-        drdp_run::metrics::append_to(&cache, &r)?;
-        done.push(r);
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    done.sort_by(|x, y| x.snapshot.cmp(&y.snapshot));
-    let results: Vec<&drdp_eval::EvalResult> = done.iter().map(|r| &r.result).collect();
-    let best = best_snapshot(&results, a.min_success);
-    if a.json {
-        for r in &done {
-            println!("{}", serde_json::to_string(r)?);
-        }
-    } else {
-        println!(
-            "{} on {} ({} envs, seed {}):",
-            a.run.display(),
-            target.name(),
-            a.episodes.envs,
-            a.episodes.seed
-        );
-        println!("  snapshot   success  tracking m/s  smoothness  mean velocity m/s");
-        for (i, r) in done.iter().enumerate() {
-            let m = &r.result.metrics;
-            let v = r.result.mean_velocity_xy;
-            println!(
-                "{} {:<10} {:>7.3}  {:>12.3}  {:>10.1}  ({:.3}, {:.3})",
-                if Some(i) == best { "*" } else { " " },
-                r.snapshot,
-                m.success_rate,
-                m.tracking,
-                m.smoothness,
-                v[0],
-                v[1]
-            );
-        }
-    }
-    if let Some(i) = best {
-        eprintln!("best: {}", dir.join(&done[i].snapshot).display());
-    }
-    Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn result(success: f64, tracking: f64) -> drdp_eval::EvalResult {
-        serde_json::from_value(serde_json::json!({
-            "target": "randomized", "policy": "x", "episodes": 1, "steps": 500,
-            "success_rate": success, "success_rate_std": 0.0, "tracking": tracking,
-            "tracking_std": 0.0, "smoothness": 0.0, "smoothness_std": 0.0,
-            "mean_episode_length_s": 10.0
-        }))
-        .unwrap()
-    }
-
-    #[test]
-    fn best_snapshot_tracks_best_among_the_successful_ones() {
-        let rs = [result(0.97, 0.21), result(0.90, 0.15), result(0.99, 0.23)];
-        let refs: Vec<_> = rs.iter().collect();
-        assert_eq!(best_snapshot(&refs, 0.95), Some(0));
-        // None reaches the bar: the most successful one.
-        assert_eq!(best_snapshot(&refs, 0.995), Some(2));
-        assert_eq!(best_snapshot(&[], 0.95), None);
-    }
 }
 
 fn features(a: FeaturesArgs) -> Result<()> {

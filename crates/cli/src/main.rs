@@ -3,6 +3,7 @@
 mod data_cmd;
 mod dp_cmd;
 mod expert_cmd;
+mod expert_rank;
 mod export_cmd;
 mod motions_cmd;
 mod play;

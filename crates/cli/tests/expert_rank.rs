@@ -69,3 +69,77 @@ fn rank_evaluates_every_snapshot_and_resumes_a_torn_cache() {
     assert_eq!(std::fs::read_to_string(&cache).unwrap().lines().count(), 2);
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn train_with_rank_writes_the_best_snapshot_and_its_table() {
+    let d = std::env::temp_dir().join(format!("drdp-train-rank-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    // One command: flat ground first, terrain from checkpoint 2 on, then the ranking.
+    std::fs::write(
+        d.join("tiny.toml"),
+        "[ppo]\nnum_envs = 4\nsteps_per_env = 4\nminibatches = 2\nepochs = 1\nhidden = [16, 16]\n\
+         [amp]\ndisc_hidden = [16]\nreplay_size = 64\n\
+         [runner]\niterations = 4\ncheckpoint_every = 2\nenv_threads = 1\ntorch_threads = 1\n\
+         keep_snapshots = true\n\
+         [rank]\nenabled = true\nenvs = 2\nseed = 7\n\
+         [env.randomization.terrain]\nenabled = false\n\
+         [[curriculum]]\nfrom_iteration = 2\nenv.randomization.terrain.enabled = true\n",
+    )
+    .unwrap();
+    let table = drdp(
+        &["expert", "train", "--config", "tiny.toml", "--out", "run"],
+        &d,
+    );
+    assert!(
+        table.contains("| it-00002") && table.contains("| it-00004"),
+        "{table}"
+    );
+    assert_eq!(table.matches("(best)").count(), 1, "{table}");
+    let best = d.join("run/best");
+    assert_eq!(
+        std::fs::read_to_string(best.join("ranking.md")).unwrap(),
+        table.trim_end_matches('\n').to_string() + "\n"
+    );
+    let ranking: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(best.join("ranking.json")).unwrap()).unwrap();
+    let name = ranking["best"].as_str().unwrap();
+    assert!(table.contains(&format!("| {name} (best)")), "{table}");
+    assert_eq!(ranking["snapshots"].as_array().unwrap().len(), 2);
+    // best/ holds that snapshot's policy, byte for byte, and it evaluates.
+    let policy = |p: &Path| std::fs::read(p.join("policy/policy.safetensors")).unwrap();
+    assert_eq!(policy(&best), policy(&d.join("run/snapshots").join(name)));
+    for t in ["flat", "randomized"] {
+        assert!(d
+            .join(format!("run/snapshots/ranking-{t}-2-7.jsonl"))
+            .exists());
+    }
+    let out = drdp(
+        &[
+            "expert",
+            "eval",
+            "--checkpoint",
+            "run/best",
+            "--envs",
+            "1",
+            "--threads",
+            "1",
+            "--json",
+        ],
+        &d,
+    );
+    let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(r["style"]["clip"], "walk_forward", "{out}");
+    // The curriculum's second stage ran on terrain: the metrics say so.
+    let m = std::fs::read_to_string(d.join("run/metrics.jsonl")).unwrap();
+    let stages: Vec<u64> = m
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).unwrap()["curriculum_stages"]
+                .as_u64()
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(stages, [0, 0, 1, 1]);
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -120,7 +120,8 @@ pub fn evaluate_against(
         policy.reset_env(e);
     }
     let mut active = vec![true; envs];
-    let features = reference.map(|_| drdp_motion::amp::feature_hook(venv.env(0).shared().layout.clone()));
+    let features =
+        reference.map(|_| drdp_motion::amp::feature_hook(venv.env(0).shared().layout.clone()));
     let fd = drdp_motion::AMP_FEATURE_DIM;
     let mut state_features = vec![0.0f32; envs * fd];
     let mut pairs: Vec<f32> = Vec::new();

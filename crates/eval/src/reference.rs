@@ -121,7 +121,11 @@ impl Reference {
     }
 
     /// The library's clip `index`.
-    pub fn of_clip(lib: &MotionLibrary, index: usize, assets: &Path) -> Result<Reference, SimError> {
+    pub fn of_clip(
+        lib: &MotionLibrary,
+        index: usize,
+        assets: &Path,
+    ) -> Result<Reference, SimError> {
         let clip = &lib.clips()[index];
         let w = 2 * AMP_FEATURE_DIM;
         let mut raw = Vec::with_capacity((clip.frames() - 1) * w);
@@ -164,7 +168,11 @@ impl Reference {
                     .clone()
                     .chain(range.clone().map(|c| c + AMP_FEATURE_DIM))
                     .collect();
-                let d = frechet_distance(&columns(&p, &cols), &columns(&self.pairs, &cols), cols.len());
+                let d = frechet_distance(
+                    &columns(&p, &cols),
+                    &columns(&self.pairs, &cols),
+                    cols.len(),
+                );
                 (name.to_string(), d)
             })
             .collect();

@@ -22,7 +22,9 @@ fn the_command_picks_the_clip_and_its_replayed_gait_is_the_clip_s() {
     assert!(g.step_time_asymmetry < 0.05, "{g:?}");
     assert!((0.04..0.15).contains(&g.foot_clearance_m), "{g:?}");
     assert_eq!(
-        Reference::for_command(&lib, [-0.5, 0.0, 0.0], &assets).unwrap().clip,
+        Reference::for_command(&lib, [-0.5, 0.0, 0.0], &assets)
+            .unwrap()
+            .clip,
         "walk_backward"
     );
     let stand = Reference::for_command(&lib, [0.0, 0.0, 0.0], &assets).unwrap();
@@ -33,7 +35,11 @@ fn the_command_picks_the_clip_and_its_replayed_gait_is_the_clip_s() {
 #[test]
 fn the_clip_is_at_distance_zero_from_itself_and_a_shift_moves_it() {
     let lib = library();
-    let i = lib.clips().iter().position(|c| c.name == "walk_forward").unwrap();
+    let i = lib
+        .clips()
+        .iter()
+        .position(|c| c.name == "walk_forward")
+        .unwrap();
     let r = Reference::of_clip(&lib, i, &default_assets_dir()).unwrap();
     let mut pairs = Vec::new();
     for f in 0..lib.clips()[i].frames() - 1 {
@@ -60,9 +66,18 @@ fn the_clip_is_at_distance_zero_from_itself_and_a_shift_moves_it() {
     let d = r.distance(&raised).unwrap();
     let group = |name: &str| d.groups.iter().find(|(g, _)| g == name).unwrap().1;
     assert!(group("base_height") > 0.1, "{d:?}");
-    assert!(group("joint_pos") < 1e-6 && group("feet_pos") < 1e-6, "{d:?}");
-    assert!((d.frechet - group("base_height")).abs() < 1e-3 * d.frechet, "{d:?}");
-    assert!(r.distance(&pairs[..2 * AMP_FEATURE_DIM]).is_none(), "one row: no distance");
+    assert!(
+        group("joint_pos") < 1e-6 && group("feet_pos") < 1e-6,
+        "{d:?}"
+    );
+    assert!(
+        (d.frechet - group("base_height")).abs() < 1e-3 * d.frechet,
+        "{d:?}"
+    );
+    assert!(
+        r.distance(&pairs[..2 * AMP_FEATURE_DIM]).is_none(),
+        "one row: no distance"
+    );
 }
 
 #[test]
@@ -70,7 +85,8 @@ fn measuring_the_style_changes_no_other_number() {
     let assets = default_assets_dir();
     let mut cfg = Target::Flat.config().unwrap();
     cfg.episode.length_s = 1.0;
-    let plain = evaluate_with(&mut ZeroPolicy, Target::Flat, cfg.clone(), 3, 0, 1, &assets).unwrap();
+    let plain =
+        evaluate_with(&mut ZeroPolicy, Target::Flat, cfg.clone(), 3, 0, 1, &assets).unwrap();
     let reference = Reference::shipped_for(&cfg, &assets).unwrap();
     let styled = evaluate_against(
         &mut ZeroPolicy,
@@ -87,6 +103,15 @@ fn measuring_the_style_changes_no_other_number() {
     assert_eq!(style.clip, "walk_forward");
     // Every step of the 50 but the last, whose time-out resets the env.
     assert_eq!(style.transitions, 3 * 49);
-    assert!(style.frechet > 1.0, "standing is far from walking: {style:?}");
-    assert_eq!(drdp_eval::EvalResult { style: None, ..styled }, plain);
+    assert!(
+        style.frechet > 1.0,
+        "standing is far from walking: {style:?}"
+    );
+    assert_eq!(
+        drdp_eval::EvalResult {
+            style: None,
+            ..styled
+        },
+        plain
+    );
 }

@@ -37,7 +37,11 @@ impl Standardizer {
 /// The mean and the (population) covariance, row-major `dim × dim`, of `rows`.
 fn mean_cov(rows: &[f32], dim: usize) -> (Vec<f64>, Vec<f64>) {
     let n = rows.len() / dim;
-    assert!(n > 0 && rows.len() == n * dim, "{} values are not rows of {dim}", rows.len());
+    assert!(
+        n > 0 && rows.len() == n * dim,
+        "{} values are not rows of {dim}",
+        rows.len()
+    );
     let mut mean = vec![0.0; dim];
     for r in rows.chunks(dim) {
         for (m, &x) in mean.iter_mut().zip(r) {
@@ -175,7 +179,9 @@ mod tests {
 
     fn gaussian_rows(n: usize, dim: usize, seed: u64) -> Vec<f32> {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        (0..n * dim).map(|_| StandardNormal.sample(&mut rng)).collect()
+        (0..n * dim)
+            .map(|_| StandardNormal.sample(&mut rng))
+            .collect()
     }
 
     #[test]
@@ -195,7 +201,10 @@ mod tests {
         // N(0, I) against N(0, 4I) in 5 dims: tr(I + 4I − 2·2I) = 5 (up to sampling noise),
         // and the correlated case exercises the off-diagonal rotations.
         let a = gaussian_rows(20_000, 5, 1);
-        let b: Vec<f32> = gaussian_rows(20_000, 5, 2).iter().map(|x| 2.0 * x).collect();
+        let b: Vec<f32> = gaussian_rows(20_000, 5, 2)
+            .iter()
+            .map(|x| 2.0 * x)
+            .collect();
         let d = frechet_distance(&a, &b, 5);
         assert!((d - 5.0).abs() < 0.15, "{d}");
         let mixed: Vec<f32> = a
@@ -211,7 +220,10 @@ mod tests {
         // [[2, 1], [1, 2]]: eigenvalues 1 and 3.
         let (mut w, _) = symmetric_eigen(vec![2.0, 1.0, 1.0, 2.0], 2);
         w.sort_by(f64::total_cmp);
-        assert!((w[0] - 1.0).abs() < 1e-12 && (w[1] - 3.0).abs() < 1e-12, "{w:?}");
+        assert!(
+            (w[0] - 1.0).abs() < 1e-12 && (w[1] - 3.0).abs() < 1e-12,
+            "{w:?}"
+        );
         let r = sqrt_psd(&[4.0, 0.0, 0.0, 9.0], 2);
         assert!((r[0] - 2.0).abs() < 1e-12 && (r[3] - 3.0).abs() < 1e-12 && r[1].abs() < 1e-12);
     }

@@ -193,7 +193,10 @@ mod tests {
         let a = Tensor::from_slice(&[1.0f32]).set_requires_grad(true);
         let b = Tensor::from_slice(&[1.0f32]).set_requires_grad(true);
         let mut opt = Adam::new(
-            vec![("a".into(), a.shallow_clone()), ("b".into(), b.shallow_clone())],
+            vec![
+                ("a".into(), a.shallow_clone()),
+                ("b".into(), b.shallow_clone()),
+            ],
             |_| 0.0,
         );
         (&a * 30.0 + &b * 40.0).sum(tch::Kind::Float).backward();

@@ -14,6 +14,70 @@ pub struct ExpertConfig {
     pub ppo: PpoConfig,
     pub amp: AmpConfig,
     pub runner: RunnerConfig,
+    /// What `drdp expert train` does after the last iteration: rank the kept snapshots.
+    pub rank: RankConfig,
+    /// A schedule of env settings (`[[curriculum]]` stages), so one run does what a chain of
+    /// runs with `init_from` did: flat ground first, then randomization, wider commands,
+    /// other reward weights (see `CurriculumStage`).
+    pub curriculum: Vec<CurriculumStage>,
+}
+
+/// One stage of the training curriculum: from checkpoint `from_iteration` on, the `env`
+/// settings (TOML keys below `[env]`, e.g. `env.rewards.action_rate = -0.01` or
+/// `env.randomization.terrain.enabled = true`) replace the ones before — stages apply in
+/// order on top of `[env]`. A stage starts at a checkpoint (a multiple of
+/// `runner.checkpoint_every`), where every env restarts anyway, so a resumed run meets the
+/// same settings at the same iteration. `control` and `physics` cannot change mid-run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurriculumStage {
+    pub from_iteration: usize,
+    pub env: toml::Table,
+}
+
+/// Merges `over` into `base`, table by table (a value that is not a table replaces).
+fn merge_toml(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_toml(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
+/// Ranking the run's own snapshots when training ends (`drdp expert train`; needs
+/// `runner.keep_snapshots`): every snapshot's mean-action policy is evaluated on each target
+/// with a validation seed — not the seeds results are reported on — and the best is written
+/// as `RUN/best/` (its policy, and the ranking table). The evaluation of an expert swings
+/// between checkpoints, and the last one is not the best one often enough to matter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RankConfig {
+    pub enabled: bool,
+    /// Evaluation targets (`flat`, `randomized`): a snapshot must do well on all of them.
+    pub targets: Vec<String>,
+    /// Episodes per snapshot and target.
+    pub envs: usize,
+    /// The validation seed of the episodes (terrains, parameters, pushes).
+    pub seed: u64,
+    /// The best snapshot is the one with the lowest mean tracking error over the targets
+    /// among those with at least this success rate on every target (if none: the one whose
+    /// worst success rate is highest).
+    pub min_success: f64,
+}
+
+impl Default for RankConfig {
+    fn default() -> Self {
+        RankConfig {
+            enabled: false,
+            targets: vec!["flat".into(), "randomized".into()],
+            envs: 50,
+            seed: 1000,
+            min_success: 0.95,
+        }
+    }
 }
 
 impl Default for ExpertConfig {
@@ -24,6 +88,8 @@ impl Default for ExpertConfig {
             ppo: PpoConfig::default(),
             amp: AmpConfig::default(),
             runner: RunnerConfig::default(),
+            rank: RankConfig::default(),
+            curriculum: Vec::new(),
         }
     }
 }
@@ -225,6 +291,34 @@ impl ExpertConfig {
         Ok(cfg)
     }
 
+    /// The env settings in force after checkpoint `iteration`: `[env]` with every curriculum
+    /// stage whose `from_iteration` ≤ `iteration` applied in order.
+    pub fn env_at(&self, iteration: usize) -> Result<SimConfig, ConfigError> {
+        let stages = self
+            .curriculum
+            .iter()
+            .filter(|s| s.from_iteration <= iteration);
+        if stages.clone().next().is_none() {
+            return Ok(self.env.clone());
+        }
+        let mut table = toml::Table::try_from(&self.env).expect("SimConfig serializes");
+        for s in stages {
+            merge_toml(&mut table, &s.env);
+        }
+        let at = |m: String| {
+            ConfigError(format!(
+                "config `curriculum` (stage from iteration {iteration}): env.{}",
+                m.trim().replace('\n', " ")
+            ))
+        };
+        let env: SimConfig = table
+            .try_into()
+            .map_err(|e: toml::de::Error| at(e.to_string()))?;
+        env.validate()
+            .map_err(|e| at(e.to_string().trim_start_matches("config `").to_string()))?;
+        Ok(env)
+    }
+
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("ExpertConfig serializes")
     }
@@ -295,6 +389,63 @@ impl ExpertConfig {
         }
         if a.disc_hidden.is_empty() || a.disc_hidden.iter().any(|&h| h <= 0) {
             return bad("amp.disc_hidden", "needs positive layer sizes");
+        }
+        let mut last = None;
+        for c in &self.curriculum {
+            if last.is_some_and(|l| c.from_iteration <= l) {
+                return bad(
+                    "curriculum",
+                    "stages must come in order of from_iteration, each later than the last",
+                );
+            }
+            last = Some(c.from_iteration);
+            if c.from_iteration % self.runner.checkpoint_every.max(1) != 0 {
+                return bad(
+                    "curriculum.from_iteration",
+                    &format!(
+                        "{} is not a checkpoint: use a multiple of runner.checkpoint_every ({})",
+                        c.from_iteration, self.runner.checkpoint_every
+                    ),
+                );
+            }
+            if let Some(k) = ["control", "physics"]
+                .iter()
+                .find(|k| c.env.contains_key(**k))
+            {
+                return bad(
+                    "curriculum.env",
+                    &format!("env.{k} cannot change during a run; set it in [env]"),
+                );
+            }
+            self.env_at(c.from_iteration)?;
+        }
+        let k = &self.rank;
+        if k.enabled {
+            if !self.runner.keep_snapshots {
+                return bad(
+                    "rank.enabled",
+                    "ranks the kept snapshots: set runner.keep_snapshots = true",
+                );
+            }
+            if k.targets.is_empty() {
+                return bad("rank.targets", "name at least one of flat, randomized");
+            }
+            if let Some(t) = k
+                .targets
+                .iter()
+                .find(|t| !["flat", "randomized"].contains(&t.as_str()))
+            {
+                return bad(
+                    "rank.targets",
+                    &format!("unknown target `{t}`; choose flat or randomized"),
+                );
+            }
+            if k.envs == 0 {
+                return bad("rank.envs", "must be ≥ 1");
+            }
+            if !(0.0..=1.0).contains(&k.min_success) {
+                return bad("rank.min_success", "must be in [0, 1]");
+            }
         }
         let r = &self.runner;
         if r.checkpoint_every == 0 {

@@ -62,6 +62,9 @@ pub struct IterationStats {
     pub task_reward: f64,
     pub reward_terms: Vec<(String, f64)>,
     pub update: UpdateStats,
+    /// Curriculum stages in force (absent without a curriculum).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curriculum_stages: Option<usize>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -99,6 +102,8 @@ pub struct Runner {
     recent: VecDeque<(f64, u32)>,
     /// The observation's mirror map when the symmetry loss is on.
     obs_mirror: Option<drdp_sim::mirror::SignedPermutation>,
+    /// The H1 model folder, to rebuild the envs when a curriculum stage begins.
+    assets: PathBuf,
 }
 
 /// The reference clips of `amp` (`motions_dir`, else the shipped set, plus `extra_clips`) with
@@ -181,7 +186,8 @@ impl Runner {
         let source = library
             .clone()
             .map(|l| l as Arc<dyn drdp_sim::init_state::InitStateSource>);
-        let shared = EnvShared::with_init_source(cfg.env.clone(), assets, source)?;
+        let env = cfg.env_at(0).map_err(|e| TrainError::Config(e.0))?;
+        let shared = EnvShared::with_init_source(env, assets, source)?;
         let layout = shared.layout.clone();
         let mut venv = VecEnv::new(
             shared,
@@ -234,6 +240,7 @@ impl Runner {
             ep_len: vec![0; n],
             recent: VecDeque::new(),
             obs_mirror,
+            assets: assets.to_path_buf(),
             cfg,
         };
         if let Some(from) = init_from {
@@ -290,7 +297,7 @@ impl Runner {
             rb.head = st.replay_head;
             rb.len = st.replay_len;
         }
-        r.restart_envs();
+        r.restart_envs()?;
         Ok(r)
     }
 
@@ -330,15 +337,28 @@ impl Runner {
         Ok(st)
     }
 
-    fn restart_envs(&mut self) {
-        self.venv.restart(stream_seed(
-            self.cfg.seed,
-            stream::EXPERT_ENVS,
-            self.iteration as u64,
-        ));
+    /// Restarts every env from a seeded state (at checkpoints), under the curriculum's env
+    /// settings for this iteration: the same settings and states a resumed run restarts with.
+    fn restart_envs(&mut self) -> Result<(), TrainError> {
+        let seed = stream_seed(self.cfg.seed, stream::EXPERT_ENVS, self.iteration as u64);
+        let env = self
+            .cfg
+            .env_at(self.iteration)
+            .map_err(|e| TrainError::Config(e.0))?;
+        if env == self.venv.env(0).shared().cfg {
+            self.venv.restart(seed);
+        } else {
+            let source = self
+                .library
+                .clone()
+                .map(|l| l as Arc<dyn drdp_sim::init_state::InitStateSource>);
+            let shared = EnvShared::with_init_source(env, &self.assets, source)?;
+            self.venv.restart_with(shared, seed);
+        }
         self.ep_return.iter_mut().for_each(|v| *v = 0.0);
         self.ep_len.iter_mut().for_each(|v| *v = 0);
         self.recent.clear();
+        Ok(())
     }
 
     /// Trains until `runner.iterations`, calling `on_iteration` after each.
@@ -377,7 +397,7 @@ impl Runner {
             {
                 metrics.flush().map_err(CheckpointError::from)?;
                 self.save()?;
-                self.restart_envs();
+                self.restart_envs()?;
             }
         }
         Ok(())
@@ -647,6 +667,14 @@ impl Runner {
                 .map(|(n, s)| (n.to_string(), s / count))
                 .collect(),
             update,
+            curriculum_stages: (!self.cfg.curriculum.is_empty()).then(|| {
+                let it = self.iteration;
+                self.cfg
+                    .curriculum
+                    .iter()
+                    .filter(|c| c.from_iteration < it)
+                    .count()
+            }),
         }
     }
 
@@ -719,7 +747,7 @@ impl Runner {
             iteration: self.iteration,
             env_steps: self.env_steps,
         };
-        ExpertPolicy::export(dir, actor, &meta, &self.cfg.env)?;
+        ExpertPolicy::export(dir, actor, &meta, &self.venv.env(0).shared().cfg)?;
         Ok(())
     }
 

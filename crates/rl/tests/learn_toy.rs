@@ -201,7 +201,14 @@ fn after_one_amp_update(disc_lr: f64, penalty: f64) -> (Vec<f32>, f32, usize) {
     let disc_before = weights(&learner, "disc.");
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let mut st = RolloutStorage::new(cfg.steps_per_env, cfg.num_envs, 2, 2, 2);
-    fill_rollouts(&learner, &mut st, &mut rng, |x, a| -(a[0] - x[0]).abs(), true, false);
+    fill_rollouts(
+        &learner,
+        &mut st,
+        &mut rng,
+        |x, a| -(a[0] - x[0]).abs(),
+        true,
+        false,
+    );
     let mut pair_rng = ChaCha8Rng::seed_from_u64(4);
     let mut sample = |n: usize| {
         let mut draw = |shift: f32| -> Vec<f32> {
@@ -217,7 +224,11 @@ fn after_one_amp_update(disc_lr: f64, penalty: f64) -> (Vec<f32>, f32, usize) {
         .zip(&disc_before)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f32::max);
-    (weights(&learner, "actor."), disc_move, cfg.epochs * cfg.minibatches)
+    (
+        weights(&learner, "actor."),
+        disc_move,
+        cfg.epochs * cfg.minibatches,
+    )
 }
 
 #[test]
@@ -232,7 +243,13 @@ fn a_separate_discriminator_rate_frees_the_ppo_step_from_the_discriminator() {
     // the discriminator moves at its own (here 100× smaller) rate: Adam steps ≲ lr each.
     let (c, _, _) = after_one_amp_update(1e-5, 1.0);
     let (d, own_move, steps) = after_one_amp_update(1e-5, 1e4);
-    assert_eq!(c, d, "separate rate: the discriminator leaked into the PPO step");
-    assert!(own_move > 0.0 && own_move <= 3.0 * 1e-5 * steps as f32, "{own_move}");
+    assert_eq!(
+        c, d,
+        "separate rate: the discriminator leaked into the PPO step"
+    );
+    assert!(
+        own_move > 0.0 && own_move <= 3.0 * 1e-5 * steps as f32,
+        "{own_move}"
+    );
     assert!(shared_move > 10.0 * own_move, "{shared_move} vs {own_move}");
 }

@@ -235,3 +235,107 @@ fn extra_clips_join_the_reference_set_under_their_names() {
         "{e}"
     );
 }
+
+/// `tiny` with a curriculum: from checkpoint 2 on, a strong action-rate penalty and
+/// commands only backward.
+fn with_curriculum() -> ExpertConfig {
+    let mut c = tiny();
+    c.curriculum = toml::from_str::<ExpertConfig>(
+        r#"
+        [[curriculum]]
+        from_iteration = 2
+        env.rewards.action_rate = -2.0
+        env.commands.lin_vel_x_mps = [-1.0, -0.9]
+        "#,
+    )
+    .unwrap()
+    .curriculum;
+    c
+}
+
+#[test]
+fn a_curriculum_stage_begins_at_its_checkpoint_and_resumes_exactly() {
+    let assets = default_assets_dir();
+    let cfg = with_curriculum();
+    assert_eq!(cfg.env_at(0).unwrap(), cfg.env);
+    let later = cfg.env_at(2).unwrap();
+    assert_eq!(later.rewards.action_rate, -2.0);
+    assert_eq!(later.commands.lin_vel_x_mps.min, -1.0);
+    assert_eq!(later.commands.lin_vel_y_mps, cfg.env.commands.lin_vel_y_mps);
+
+    let a = dir("curriculum-a");
+    Runner::new(cfg.clone(), &a, &assets)
+        .unwrap()
+        .run(|_| {})
+        .unwrap();
+    let m = metrics(&a);
+    let stages: Vec<u64> = m
+        .iter()
+        .map(|v| v["curriculum_stages"].as_u64().unwrap())
+        .collect();
+    assert_eq!(stages, [0, 0, 1, 1]);
+    let action_rate = |v: &serde_json::Value| {
+        v["reward_terms"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|t| t[0] == "action_rate")
+            .unwrap()[1]
+            .as_f64()
+            .unwrap()
+    };
+    // The penalty is 400× stronger in the second stage (−2 against the default −0.005).
+    assert!(action_rate(&m[2]) < 20.0 * action_rate(&m[1]), "{m:?}");
+
+    // Killed at the stage's checkpoint and resumed: the same run.
+    let b = dir("curriculum-b");
+    let mut first = cfg.clone();
+    first.runner.iterations = 2;
+    Runner::new(first, &b, &assets)
+        .unwrap()
+        .run(|_| {})
+        .unwrap();
+    let mut r = Runner::resume(&b, &assets).unwrap();
+    r.cfg.runner.iterations = 4;
+    r.run(|_| {}).unwrap();
+    assert_eq!(metrics(&a), metrics(&b));
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
+}
+
+#[test]
+fn a_bad_curriculum_is_a_clear_error() {
+    let err = |edit: &dyn Fn(&mut ExpertConfig)| {
+        let mut c = with_curriculum();
+        edit(&mut c);
+        c.validate().unwrap_err().to_string()
+    };
+    let e = err(&|c| c.curriculum[0].from_iteration = 3);
+    assert!(
+        e.contains("not a checkpoint") && e.contains("checkpoint_every (2)"),
+        "{e}"
+    );
+    let e = err(&|c| {
+        c.curriculum[0].env.insert(
+            "rewards".into(),
+            toml::Value::Table(toml::from_str("actoin_rate = 1.0").unwrap()),
+        );
+    });
+    assert!(e.contains("curriculum") && e.contains("actoin_rate"), "{e}");
+    let e = err(&|c| {
+        c.curriculum[0]
+            .env
+            .insert("control".into(), toml::Value::Table(toml::Table::new()));
+    });
+    assert!(e.contains("env.control cannot change"), "{e}");
+    let e = err(&|c| {
+        let s = c.curriculum[0].clone();
+        c.curriculum.push(s);
+    });
+    assert!(e.contains("in order"), "{e}");
+    let e = err(&|c| {
+        c.rank.enabled = true;
+        c.runner.keep_snapshots = false;
+    });
+    assert!(e.contains("keep_snapshots"), "{e}");
+}

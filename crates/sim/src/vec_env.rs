@@ -105,6 +105,11 @@ impl VecEnv {
     /// Training runs call this at checkpoints so a resumed run continues identically.
     pub fn restart(&mut self, seed: u64) {
         let shared = Arc::clone(self.envs[0].shared());
+        self.restart_with(shared, seed);
+    }
+
+    /// As `restart`, on another env config (a training curriculum's next stage).
+    pub fn restart_with(&mut self, shared: Arc<EnvShared>, seed: u64) {
         let n = self.envs.len();
         self.envs = self.pool.install(|| {
             (0..n)

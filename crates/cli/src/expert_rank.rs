@@ -1,0 +1,289 @@
+//! Ranking an expert run's kept snapshots by evaluation: `drdp expert rank` (one target, a
+//! table), and the ranking `drdp expert train` runs when it ends (`[rank]` in the config:
+//! every target, a validation seed, the best written as `RUN/best/`). Each snapshot's
+//! result is cached as soon as it is known (`snapshots/ranking-TARGET-ENVS-SEED.jsonl`), so
+//! a killed ranking resumes where it stopped.
+use crate::expert_cmd::{Episodes, RankArgs};
+use anyhow::{Context, Result};
+use drdp_eval::{EvalResult, Target};
+use drdp_rl::config::RankConfig;
+use drdp_rl::policy::ExpertPolicy;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::Path;
+
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Ranked {
+    snapshot: String,
+    result: EvalResult,
+}
+
+/// The index of the best snapshot, given each one's results on every target: the lowest
+/// mean tracking error among those with success ≥ `min_success` on every target, else the
+/// one whose worst success is highest (ties: lower tracking).
+pub fn best_snapshot(results: &[Vec<&EvalResult>], min_success: f64) -> Option<usize> {
+    let worst_success = |i: &usize| {
+        results[*i]
+            .iter()
+            .map(|r| r.metrics.success_rate)
+            .fold(f64::INFINITY, f64::min)
+    };
+    let tracking = |i: &usize| {
+        results[*i].iter().map(|r| r.metrics.tracking).sum::<f64>() / results[*i].len() as f64
+    };
+    let reaching = |i: &usize| worst_success(i) >= min_success;
+    let all = 0..results.len();
+    if all.clone().any(|i| reaching(&i)) {
+        all.filter(reaching)
+            .min_by(|a, b| tracking(a).total_cmp(&tracking(b)))
+    } else {
+        all.min_by(|a, b| {
+            worst_success(b)
+                .total_cmp(&worst_success(a))
+                .then(tracking(a).total_cmp(&tracking(b)))
+        })
+    }
+}
+
+/// The snapshot folders of `run` (`snapshots/it-NNNNN/` with a policy), in order.
+fn snapshots(run: &Path) -> Result<Vec<String>> {
+    let dir = run.join("snapshots");
+    let mut snaps: Vec<String> = std::fs::read_dir(&dir)
+        .with_context(|| {
+            format!(
+                "{}: no snapshots (train with `runner.keep_snapshots = true`)",
+                dir.display()
+            )
+        })?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().join("policy").is_dir())
+        .filter_map(|e| e.file_name().into_string().ok())
+        .filter(|n| n.starts_with("it-"))
+        .collect();
+    snaps.sort();
+    anyhow::ensure!(
+        !snaps.is_empty(),
+        "{}: no snapshot folders (it-NNNNN/policy)",
+        dir.display()
+    );
+    Ok(snaps)
+}
+
+/// Every snapshot of `run` evaluated on `target`, in snapshot order (cached results first,
+/// then the missing ones, each appended to the cache when done).
+fn evaluate_snapshots(run: &Path, target: Target, episodes: &Episodes) -> Result<Vec<Ranked>> {
+    let snaps = snapshots(run)?;
+    let dir = run.join("snapshots");
+    let cache = dir.join(format!(
+        "ranking-{}-{}-{}.jsonl",
+        target.name(),
+        episodes.envs,
+        episodes.seed
+    ));
+    // Earlier results; an unreadable line (a killed write) is dropped and redone.
+    let mut done: Vec<Ranked> = std::fs::read_to_string(&cache)
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    done.retain(|r| snaps.contains(&r.snapshot));
+    let todo: Vec<&String> = snaps
+        .iter()
+        .filter(|s| !done.iter().any(|r| &r.snapshot == *s))
+        .collect();
+    let text: String = done
+        .iter()
+        .map(|r| serde_json::to_string(r).expect("serializes") + "\n")
+        .collect();
+    drdp_run::atomic::write_file(&cache, text.as_bytes())?;
+    let bar = ProgressBar::new(todo.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} snapshots {elapsed_precise} eta {eta} {msg}",
+        )
+        .expect("template"),
+    );
+    for s in todo {
+        bar.set_message(format!("{s} on {}", target.name()));
+        let path = dir.join(s);
+        let mut policy = ExpertPolicy::load(&path)
+            .with_context(|| format!("loading the expert from {}", path.display()))?;
+        let result = episodes.evaluate(&mut policy, target, None, false)?;
+        let r = Ranked {
+            snapshot: s.clone(),
+            result,
+        };
+        drdp_run::metrics::append_to(&cache, &r)?;
+        done.push(r);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    done.sort_by(|x, y| x.snapshot.cmp(&y.snapshot));
+    Ok(done)
+}
+
+/// One table row's metrics: "success  tracking  smoothness  (vx, vy)".
+fn row(r: &EvalResult) -> String {
+    let m = &r.metrics;
+    let v = r.mean_velocity_xy;
+    format!(
+        "{:>7.3}  {:>12.3}  {:>10.1}  ({:.3}, {:.3})",
+        m.success_rate, m.tracking, m.smoothness, v[0], v[1]
+    )
+}
+
+/// `drdp expert rank`: one target, a table (or JSON lines), the best snapshot named.
+pub fn rank(a: RankArgs) -> Result<()> {
+    let target = Target::parse(&a.target)?;
+    let done = evaluate_snapshots(&a.run, target, &a.episodes)?;
+    let results: Vec<Vec<&EvalResult>> = done.iter().map(|r| vec![&r.result]).collect();
+    let best = best_snapshot(&results, a.min_success);
+    if a.json {
+        for r in &done {
+            println!("{}", serde_json::to_string(r)?);
+        }
+    } else {
+        println!(
+            "{} on {} ({} envs, seed {}):",
+            a.run.display(),
+            target.name(),
+            a.episodes.envs,
+            a.episodes.seed
+        );
+        println!("  snapshot   success  tracking m/s  smoothness  mean velocity m/s");
+        for (i, r) in done.iter().enumerate() {
+            let mark = if Some(i) == best { "*" } else { " " };
+            println!("{mark} {:<10} {}", r.snapshot, row(&r.result));
+        }
+    }
+    if let Some(i) = best {
+        let dir = a.run.join("snapshots").join(&done[i].snapshot);
+        eprintln!("best: {}", dir.display());
+    }
+    Ok(())
+}
+
+/// What `RUN/best/ranking.json` holds.
+#[derive(serde::Serialize)]
+struct Ranking<'a> {
+    best: &'a str,
+    envs: usize,
+    seed: u64,
+    min_success: f64,
+    /// Per snapshot, its result on each target.
+    snapshots: Vec<(&'a str, Vec<&'a EvalResult>)>,
+}
+
+/// The ranking at the end of `drdp expert train`: every snapshot on every target of `cfg`,
+/// the best one's policy copied to `RUN/best/policy/` with `ranking.json` and `ranking.md`
+/// beside it (one commit: a kill leaves the old `best/` or the new one). Returns the table.
+pub fn rank_run(run: &Path, cfg: &RankConfig, assets: Option<&Path>) -> Result<String> {
+    let episodes = Episodes {
+        envs: cfg.envs,
+        seed: cfg.seed,
+        threads: 2,
+        assets: assets.map(Path::to_path_buf),
+    };
+    let targets: Vec<Target> = cfg
+        .targets
+        .iter()
+        .map(|t| Target::parse(t))
+        .collect::<Result<_, _>>()?;
+    let per_target: Vec<Vec<Ranked>> = targets
+        .iter()
+        .map(|&t| evaluate_snapshots(run, t, &episodes))
+        .collect::<Result<_>>()?;
+    let names: Vec<&str> = per_target[0].iter().map(|r| r.snapshot.as_str()).collect();
+    let results: Vec<Vec<&EvalResult>> = (0..names.len())
+        .map(|i| per_target.iter().map(|rs| &rs[i].result).collect())
+        .collect();
+    let best = best_snapshot(&results, cfg.min_success).expect("at least one snapshot");
+    let mut table = format!(
+        "{} snapshots of {} ({} envs per target, validation seed {}; best: lowest mean tracking \
+         with success ≥ {} on every target)\n\n| snapshot |",
+        names.len(),
+        run.display(),
+        cfg.envs,
+        cfg.seed,
+        cfg.min_success
+    );
+    for t in &targets {
+        table += &format!(
+            " {0} success | {0} tracking m/s | {0} smoothness |",
+            t.name()
+        );
+    }
+    table += &format!("\n|---|{}\n", "---|---|---|".repeat(targets.len()));
+    for (i, name) in names.iter().enumerate() {
+        let mark = if i == best { " (best)" } else { "" };
+        table += &format!("| {name}{mark} |");
+        for r in &results[i] {
+            let m = &r.metrics;
+            table += &format!(
+                " {:.3} | {:.3} | {:.1} |",
+                m.success_rate, m.tracking, m.smoothness
+            );
+        }
+        table += "\n";
+    }
+    let ranking = Ranking {
+        best: names[best],
+        envs: cfg.envs,
+        seed: cfg.seed,
+        min_success: cfg.min_success,
+        snapshots: names.iter().copied().zip(results.iter().cloned()).collect(),
+    };
+    let source = run.join("snapshots").join(names[best]).join("policy");
+    drdp_run::atomic::commit_dir(&run.join("best"), |tmp| -> Result<()> {
+        let policy = tmp.join("policy");
+        std::fs::create_dir_all(&policy)?;
+        for entry in std::fs::read_dir(&source).with_context(|| source.display().to_string())? {
+            let entry = entry?;
+            std::fs::copy(entry.path(), policy.join(entry.file_name()))
+                .with_context(|| format!("copying {}", entry.path().display()))?;
+        }
+        drdp_run::atomic::write_file(
+            &tmp.join("ranking.json"),
+            serde_json::to_string_pretty(&ranking)?.as_bytes(),
+        )?;
+        drdp_run::atomic::write_file(&tmp.join("ranking.md"), table.as_bytes())?;
+        Ok(())
+    })?;
+    Ok(table)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn result(success: f64, tracking: f64) -> EvalResult {
+        serde_json::from_value(serde_json::json!({
+            "target": "randomized", "policy": "x", "episodes": 1, "steps": 500,
+            "success_rate": success, "success_rate_std": 0.0, "tracking": tracking,
+            "tracking_std": 0.0, "smoothness": 0.0, "smoothness_std": 0.0,
+            "mean_episode_length_s": 10.0
+        }))
+        .unwrap()
+    }
+
+    #[test]
+    fn best_snapshot_tracks_best_among_the_successful_ones() {
+        let rs = [result(0.97, 0.21), result(0.90, 0.15), result(0.99, 0.23)];
+        let one: Vec<Vec<&EvalResult>> = rs.iter().map(|r| vec![r]).collect();
+        assert_eq!(best_snapshot(&one, 0.95), Some(0));
+        // None reaches the bar: the most successful one.
+        assert_eq!(best_snapshot(&one, 0.995), Some(2));
+        assert_eq!(best_snapshot(&[], 0.95), None);
+    }
+
+    #[test]
+    fn best_snapshot_needs_every_target() {
+        // Snapshot 0 tracks best on flat but fails the randomized bar; 1 passes both.
+        let (f0, r0) = (result(1.0, 0.10), result(0.80, 0.20));
+        let (f1, r1) = (result(1.0, 0.15), result(0.96, 0.25));
+        let (f2, r2) = (result(1.0, 0.30), result(0.99, 0.30));
+        let both = vec![vec![&f0, &r0], vec![&f1, &r1], vec![&f2, &r2]];
+        assert_eq!(best_snapshot(&both, 0.95), Some(1));
+        // Nobody reaches 0.995 on both: the highest worst-case success.
+        assert_eq!(best_snapshot(&both, 0.995), Some(2));
+    }
+}
