@@ -104,6 +104,10 @@ pub struct EvalArgs {
     /// Override the command (vx,vy,yaw_rate), e.g. -0.5,0,0 to check walking backward.
     #[arg(long, allow_hyphen_values = true)]
     command: Option<String>,
+    /// Change one setting of the target's env config, KEY=VALUE with KEY a TOML path, e.g.
+    /// physics.terrain_contacts=feet (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    settings: Vec<String>,
     #[arg(long)]
     json: bool,
 }
@@ -244,6 +248,22 @@ fn eval(a: EvalArgs) -> Result<()> {
             Some(cfg)
         }
         None => None,
+    };
+    let cfg = match a.settings.is_empty() {
+        true => cfg,
+        false => {
+            let mut c = match cfg {
+                Some(c) => c,
+                None => target.config()?,
+            };
+            for s in &a.settings {
+                let (k, v) = s
+                    .split_once('=')
+                    .with_context(|| format!("--set {s}: use KEY=VALUE"))?;
+                c = c.with_setting(k.trim(), v.trim())?;
+            }
+            Some(c)
+        }
     };
     let result = a.episodes.evaluate(&mut policy, target, cfg, true)?;
     if a.json {

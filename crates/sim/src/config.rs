@@ -156,6 +156,40 @@ impl SimConfig {
         Self::from_toml_str(text, Path::new(&format!("configs/env/{name}.toml")))
     }
 
+    /// This config with one setting replaced: `key` a dotted TOML path
+    /// (`physics.terrain_contacts`), `value` a TOML value (`"feet"`, `0.5`, `[0, 1]`; a bare
+    /// word is taken as a string). An unknown key or a bad value is an error naming it.
+    pub fn with_setting(&self, key: &str, value: &str) -> Result<SimConfig> {
+        let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        let mut table = toml::Table::try_from(self).expect("SimConfig always serializes");
+        let parts: Vec<&str> = key.split('.').collect();
+        let mut node = &mut table;
+        for p in &parts[..parts.len() - 1] {
+            node = match node.get_mut(*p) {
+                Some(toml::Value::Table(t)) => t,
+                _ => {
+                    return Err(config_err(
+                        key,
+                        format!("no setting `{key}` (no table `{p}`)"),
+                    ))
+                }
+            };
+        }
+        let last = parts[parts.len() - 1];
+        if !node.contains_key(last) {
+            return Err(config_err(key, format!("no setting `{key}`")));
+        }
+        node.insert(last.to_string(), parsed);
+        let cfg: SimConfig = table.try_into().map_err(|e: toml::de::Error| {
+            config_err(key, e.to_string().trim().replace('\n', " "))
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("SimConfig always serializes")
     }
@@ -318,6 +352,35 @@ pub struct PhysicsConfig {
     /// MuJoCo's implicit joint damping in the Euler integrator (its default). Off saves a
     /// second mass-matrix factorization per step (measured no faster here).
     pub euler_damping: bool,
+    /// Which robot geoms collide with a height-field ground (the plane: always all). Each
+    /// geom near the field is tested against the field's prisms one by one, the largest
+    /// share of a rough-ground step (BENCHMARKS.md, issue 16).
+    pub terrain_contacts: TerrainContacts,
+}
+
+/// Robot geoms that meet the height field; the others still collide with the robot itself
+/// (when `self_collisions` is on), so only robot–terrain pairs go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TerrainContacts {
+    /// Every collision geom (Menagerie's model as it is).
+    All,
+    /// Legs and torso: the arms pass through the terrain (they meet it only in a fall,
+    /// which ends the episode).
+    Legs,
+    /// The feet, and the torso (its ground contact ends an episode).
+    Feet,
+}
+
+impl TerrainContacts {
+    /// Whether the geoms of `body` (a Menagerie H1 body name) meet the terrain.
+    pub fn touches_terrain(self, body: &str) -> bool {
+        match self {
+            TerrainContacts::All => true,
+            TerrainContacts::Legs => !(body.contains("shoulder") || body.contains("elbow")),
+            TerrainContacts::Feet => body.contains("ankle") || body.starts_with("torso"),
+        }
+    }
 }
 
 impl Default for PhysicsConfig {
@@ -327,6 +390,7 @@ impl Default for PhysicsConfig {
             ls_iterations: 50,
             self_collisions: true,
             euler_damping: true,
+            terrain_contacts: TerrainContacts::All,
         }
     }
 }

@@ -2,7 +2,7 @@
 //! motor actuators without MuJoCo-side clamping (we clip torques ourselves, so gains and
 //! limits can be scaled), the body scale k, the ground (plane or height field), visual
 //! elements discarded. Also the name → index layout every other module relies on.
-use crate::config::{SimConfig, TerrainConfig};
+use crate::config::{SimConfig, TerrainConfig, TerrainContacts};
 use crate::error::{Result, SimError};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_editing::{MjsBody, MjtLimited};
@@ -169,6 +169,32 @@ fn build(
                     geom.set_contype(0);
                     geom.set_conaffinity(1);
                 }
+            }
+        });
+    }
+
+    let terrain = cfg.physics.terrain_contacts;
+    if matches!(ground, Ground::HeightField { .. }) && terrain != TerrainContacts::All {
+        // The ground is contype 1 / conaffinity 1. A geom kept off the terrain moves to bit
+        // 2 (contype 2, conaffinity 2: no pair with the ground), the others take both bits
+        // (3 / 3), so robot–robot pairs keep colliding exactly as before. Without self
+        // collisions (contype 0 / conaffinity 1 from above) a kept-off geom collides with
+        // nothing.
+        let self_collide = cfg.physics.self_collisions;
+        for_each_robot_body(&mut spec, &mut |body| {
+            let touches = terrain.touches_terrain(body.name());
+            for geom in body.geom_iter_mut(false) {
+                if geom.contype() == 0 && geom.conaffinity() == 0 {
+                    continue; // visual only
+                }
+                let (contype, conaffinity) = match (touches, self_collide) {
+                    (true, true) => (3, 3),
+                    (false, true) => (2, 2),
+                    (true, false) => (0, 1),
+                    (false, false) => (0, 0),
+                };
+                geom.set_contype(contype);
+                geom.set_conaffinity(conaffinity);
             }
         });
     }

@@ -480,3 +480,59 @@ fn standing_fraction_sets_that_share_of_commands_to_zero() {
     plain.reset();
     assert_ne!(plain.command(), [0.0; 3]);
 }
+
+/// Bodies whose geoms touched the terrain during 4 s of a limp robot (no torque: it
+/// collapses onto the rough ground), and the pelvis height at every physics step.
+fn collapse_on_terrain(contacts: config::TerrainContacts) -> (Vec<String>, Vec<f64>) {
+    let mut cfg = config(&[Family::Terrain]);
+    cfg.physics.terrain_contacts = contacts;
+    let s = shared(cfg);
+    let mut env = H1Env::new(s, 3, 0);
+    let floor = env.shared().layout.floor_geom;
+    let mut bodies = std::collections::BTreeSet::new();
+    let mut heights = Vec::new();
+    for _ in 0..800 {
+        let data = env.data_mut();
+        data.ctrl_mut().iter_mut().for_each(|u| *u = 0.0);
+        data.step();
+        heights.push(env.data().qpos()[2]);
+        let geom_body = env.data().model().geom_bodyid().to_vec();
+        for c in env.data().contact() {
+            let (g1, g2) = (c.geom[0] as usize, c.geom[1] as usize);
+            let other = if g1 == floor {
+                g2
+            } else if g2 == floor {
+                g1
+            } else {
+                continue;
+            };
+            let b = geom_body[other] as usize;
+            bodies.insert(
+                env.data()
+                    .model()
+                    .id_to_name(mujoco_rs::wrappers::mj_model::MjtObjBase::mjOBJ_BODY, b)
+                    .unwrap_or("?")
+                    .to_string(),
+            );
+        }
+    }
+    (bodies.into_iter().collect(), heights)
+}
+
+#[test]
+fn terrain_contacts_keep_the_chosen_geoms_off_the_terrain() {
+    let (all, h_all) = collapse_on_terrain(config::TerrainContacts::All);
+    let (feet, h_feet) = collapse_on_terrain(config::TerrainContacts::Feet);
+    assert!(
+        all.iter().any(|b| !b.contains("ankle")),
+        "the fall touched only feet: {all:?}"
+    );
+    assert!(
+        feet.iter()
+            .all(|b| b.contains("ankle") || b.starts_with("torso")),
+        "{feet:?}"
+    );
+    // Until anything but a foot meets the ground the two are the same physics.
+    assert_eq!(h_all[..50], h_feet[..50]);
+    assert_ne!(h_all, h_feet);
+}
