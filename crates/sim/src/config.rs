@@ -356,6 +356,10 @@ pub struct PhysicsConfig {
     /// geom near the field is tested against the field's prisms one by one, the largest
     /// share of a rough-ground step (BENCHMARKS.md, issue 16).
     pub terrain_contacts: TerrainContacts,
+    /// MuJoCo's own convex collision (GJK/EPA, its default); off: libccd's MPR.
+    pub native_ccd: bool,
+    /// Iterations of the convex collision solver (0: MuJoCo's default, 35).
+    pub ccd_iterations: u32,
 }
 
 /// Robot geoms that meet the height field; the others still collide with the robot itself
@@ -391,6 +395,8 @@ impl Default for PhysicsConfig {
             self_collisions: true,
             euler_damping: true,
             terrain_contacts: TerrainContacts::All,
+            native_ccd: true,
+            ccd_iterations: 0,
         }
     }
 }

@@ -159,6 +159,12 @@ fn build(
         if !cfg.physics.euler_damping {
             opt.disableflags |= MjtDisableBit::mjDSBL_EULERDAMP as i32;
         }
+        if !cfg.physics.native_ccd {
+            opt.disableflags |= MjtDisableBit::mjDSBL_NATIVECCD as i32;
+        }
+        if cfg.physics.ccd_iterations > 0 {
+            opt.ccd_iterations = cfg.physics.ccd_iterations as i32;
+        }
     }
     if !cfg.physics.self_collisions {
         // contype 0, conaffinity 1: a robot geom still meets the ground (contype 1) but no
