@@ -215,7 +215,12 @@ fn train(a: TrainArgs) -> Result<()> {
         runner.env_steps,
         a.out.join("policy").display()
     );
-    if runner.cfg.rank.enabled {
+    if runner.cfg.rank.enabled && !a.out.join("snapshots").is_dir() {
+        eprintln!(
+            "no snapshots yet (the first is at iteration {}): nothing to rank",
+            runner.cfg.runner.checkpoint_every
+        );
+    } else if runner.cfg.rank.enabled {
         eprintln!(
             "ranking the snapshots ({} on {}, validation seed {})",
             runner.cfg.rank.envs,
