@@ -18,20 +18,29 @@ fn drdp(args: &[&str], dir: &Path) -> String {
     String::from_utf8(out.stdout).unwrap()
 }
 
-#[test]
-fn rank_evaluates_every_snapshot_and_resumes_a_torn_cache() {
-    let d = std::env::temp_dir().join(format!("drdp-rank-{}", std::process::id()));
+/// A fresh folder `name` holding `tiny.toml`: a 4-iteration expert with snapshots at 2 and 4,
+/// flat ground, and `extra` appended (more tables).
+fn tiny_run_folder(name: &str, extra: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("drdp-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     std::fs::write(
         d.join("tiny.toml"),
-        "[ppo]\nnum_envs = 4\nsteps_per_env = 4\nminibatches = 2\nepochs = 1\nhidden = [16, 16]\n\
-         [amp]\ndisc_hidden = [16]\nreplay_size = 64\n\
-         [runner]\niterations = 4\ncheckpoint_every = 2\nenv_threads = 1\ntorch_threads = 1\n\
-         keep_snapshots = true\n\
-         [env.randomization.terrain]\nenabled = false\n",
+        format!(
+            "[ppo]\nnum_envs = 4\nsteps_per_env = 4\nminibatches = 2\nepochs = 1\nhidden = [16, 16]\n\
+             [amp]\ndisc_hidden = [16]\nreplay_size = 64\n\
+             [runner]\niterations = 4\ncheckpoint_every = 2\nenv_threads = 1\ntorch_threads = 1\n\
+             keep_snapshots = true\n\
+             [env.randomization.terrain]\nenabled = false\n{extra}"
+        ),
     )
     .unwrap();
+    d
+}
+
+#[test]
+fn rank_evaluates_every_snapshot_and_resumes_a_torn_cache() {
+    let d = tiny_run_folder("rank", "");
     drdp(
         &["expert", "train", "--config", "tiny.toml", "--out", "run"],
         &d,
@@ -72,21 +81,12 @@ fn rank_evaluates_every_snapshot_and_resumes_a_torn_cache() {
 
 #[test]
 fn train_with_rank_writes_the_best_snapshot_and_its_table() {
-    let d = std::env::temp_dir().join(format!("drdp-train-rank-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
     // One command: flat ground first, terrain from checkpoint 2 on, then the ranking.
-    std::fs::write(
-        d.join("tiny.toml"),
-        "[ppo]\nnum_envs = 4\nsteps_per_env = 4\nminibatches = 2\nepochs = 1\nhidden = [16, 16]\n\
-         [amp]\ndisc_hidden = [16]\nreplay_size = 64\n\
-         [runner]\niterations = 4\ncheckpoint_every = 2\nenv_threads = 1\ntorch_threads = 1\n\
-         keep_snapshots = true\n\
-         [rank]\nenabled = true\nenvs = 2\nseed = 7\n\
-         [env.randomization.terrain]\nenabled = false\n\
+    let d = tiny_run_folder(
+        "train-rank",
+        "[rank]\nenabled = true\nenvs = 2\nseed = 7\n\
          [[curriculum]]\nfrom_iteration = 2\nenv.randomization.terrain.enabled = true\n",
-    )
-    .unwrap();
+    );
     let table = drdp(
         &["expert", "train", "--config", "tiny.toml", "--out", "run"],
         &d,

@@ -6,7 +6,8 @@
 //! normalizer is (std floored at `MIN_FEATURE_STD`), so distances to different clips share
 //! one scale and match `drdp expert features`.
 use crate::gait::{GaitSummary, GaitTracker};
-use drdp_motion::feature_stats::{frechet_distance, Standardizer};
+use drdp_motion::amp::pair_columns;
+use drdp_motion::feature_stats::{frechet_distance, select_columns, Standardizer};
 use drdp_motion::{Clip, MotionLibrary, AMP_FEATURE_DIM, AMP_FEATURE_GROUPS};
 use drdp_sim::{EnvShared, H1Env, SimConfig, SimError};
 use serde::{Deserialize, Serialize};
@@ -156,21 +157,13 @@ impl Reference {
             return None;
         }
         let p = self.standardizer.apply(policy_pairs);
-        let columns = |rows: &[f32], cols: &[usize]| -> Vec<f32> {
-            rows.chunks(w)
-                .flat_map(|r| cols.iter().map(move |&c| r[c]))
-                .collect()
-        };
         let groups = AMP_FEATURE_GROUPS
             .iter()
             .map(|(name, range)| {
-                let cols: Vec<usize> = range
-                    .clone()
-                    .chain(range.clone().map(|c| c + AMP_FEATURE_DIM))
-                    .collect();
+                let cols = pair_columns(range);
                 let d = frechet_distance(
-                    &columns(&p, &cols),
-                    &columns(&self.pairs, &cols),
+                    &select_columns(&p, w, &cols),
+                    &select_columns(&self.pairs, w, &cols),
                     cols.len(),
                 );
                 (name.to_string(), d)

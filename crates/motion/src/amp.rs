@@ -25,6 +25,15 @@ pub const AMP_FEATURE_GROUPS: [(&str, std::ops::Range<usize>); 7] = [
     ("hands_pos", 51..57),
 ];
 
+/// The columns of a feature group (a range of `AMP_FEATURE_GROUPS`) in the (s, s′) pair
+/// layout the discriminator sees: the group's features of s, then of s′.
+pub fn pair_columns(group: &std::ops::Range<usize>) -> Vec<usize> {
+    group
+        .clone()
+        .chain(group.clone().map(|c| c + AMP_FEATURE_DIM))
+        .collect()
+}
+
 /// The vector env's feature hook for AMP: refreshes kinematics (xpos lags `mj_step` by one
 /// integration step) and writes `amp_features` above the terrain under the base.
 pub fn feature_hook(layout: H1Layout) -> drdp_sim::vec_env::FeatureHook {

@@ -34,6 +34,13 @@ impl Standardizer {
     }
 }
 
+/// The columns `cols` of every row of `rows` (`width` wide), as rows of `cols.len()`.
+pub fn select_columns(rows: &[f32], width: usize, cols: &[usize]) -> Vec<f32> {
+    rows.chunks(width)
+        .flat_map(|r| cols.iter().map(move |&c| r[c]))
+        .collect()
+}
+
 /// The mean and the (population) covariance, row-major `dim × dim`, of `rows`.
 fn mean_cov(rows: &[f32], dim: usize) -> (Vec<f64>, Vec<f64>) {
     let n = rows.len() / dim;

@@ -4,7 +4,7 @@
 //! best single-feature threshold accuracy (a feature that alone separates the two reaches
 //! 1.0), and the Fréchet distance of the group's Gaussians.
 use crate::normalizer::Normalizer;
-use drdp_motion::feature_stats::frechet_distance;
+use drdp_motion::feature_stats::{frechet_distance, select_columns};
 use drdp_motion::{MotionLibrary, AMP_FEATURE_DIM};
 use drdp_sim::{BatchPolicy, EnvShared, SimConfig, ACTION_DIM};
 use std::ops::Range;
@@ -235,10 +235,7 @@ pub fn compare(policy: &[f32], reference: &[f32], norm: &Normalizer) -> Vec<Grou
     GROUPS
         .iter()
         .map(|(name, range)| {
-            let cols: Vec<usize> = range
-                .clone()
-                .chain(range.clone().map(|c| c + AMP_FEATURE_DIM))
-                .collect();
+            let cols = drdp_motion::amp::pair_columns(range);
             let (mut shift, mut ratio, mut best, mut best_f) = (0.0, 0.0, 0.5, cols[0]);
             for &c in &cols {
                 let (pc, rc) = (column(&p, w, c), column(&r, w, c));
@@ -252,11 +249,7 @@ pub fn compare(policy: &[f32], reference: &[f32], norm: &Normalizer) -> Vec<Grou
                 }
             }
             let k = cols.len() as f64;
-            let sub = |rows: &[f32]| -> Vec<f32> {
-                rows.chunks(w)
-                    .flat_map(|row| cols.iter().map(move |&c| row[c]))
-                    .collect()
-            };
+            let sub = |rows: &[f32]| select_columns(rows, w, &cols);
             GroupStat {
                 group: name,
                 mean_shift: shift / k,
