@@ -339,3 +339,24 @@ fn a_bad_curriculum_is_a_clear_error() {
     });
     assert!(e.contains("keep_snapshots"), "{e}");
 }
+
+#[test]
+fn the_quick_expert_config_is_one_command_from_scratch() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let c = ExpertConfig::from_file(&root.join("configs/quick/expert.toml")).unwrap();
+    assert!(c.runner.init_from.is_none(), "no hand stages");
+    assert!(c.rank.enabled && c.runner.keep_snapshots);
+    assert_eq!(c.rank.targets, ["flat", "randomized"]);
+    assert_ne!(
+        c.rank.seed, 0,
+        "ranked on a validation seed, not a reported one"
+    );
+    // Flat ground first, then the height field, harder from iteration 700.
+    assert!(!c.env_at(0).unwrap().randomization.terrain.enabled);
+    let rough = c.env_at(300).unwrap().randomization.terrain;
+    assert!(rough.enabled && rough.difficulty.max == 0.4);
+    assert_eq!(
+        c.env_at(700).unwrap().randomization.terrain.difficulty.max,
+        0.7
+    );
+}
