@@ -227,7 +227,12 @@ fn train(a: TrainArgs) -> Result<()> {
             runner.cfg.rank.targets.join(" and "),
             runner.cfg.rank.seed
         );
-        let table = crate::expert_rank::rank_run(&a.out, &runner.cfg.rank, Some(&assets))?;
+        let table = crate::expert_rank::rank_run(
+            &a.out,
+            &runner.cfg.rank,
+            runner.cfg.runner.env_threads,
+            Some(&assets),
+        )?;
         println!("{table}");
         eprintln!("best policy in {}", a.out.join("best").display());
     }

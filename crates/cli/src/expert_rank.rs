@@ -176,11 +176,16 @@ struct Ranking<'a> {
 /// The ranking at the end of `drdp expert train`: every snapshot on every target of `cfg`,
 /// the best one's policy copied to `RUN/best/policy/` with `ranking.json` and `ranking.md`
 /// beside it (one commit: a kill leaves the old `best/` or the new one). Returns the table.
-pub fn rank_run(run: &Path, cfg: &RankConfig, assets: Option<&Path>) -> Result<String> {
+pub fn rank_run(
+    run: &Path,
+    cfg: &RankConfig,
+    threads: usize,
+    assets: Option<&Path>,
+) -> Result<String> {
     let episodes = Episodes {
         envs: cfg.envs,
         seed: cfg.seed,
-        threads: 2,
+        threads,
         assets: assets.map(Path::to_path_buf),
     };
     let targets: Vec<Target> = cfg

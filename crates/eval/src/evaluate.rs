@@ -154,7 +154,8 @@ pub fn evaluate_against(
                 &p[PrivilegedLayout::BASE_LIN_VEL],
                 &p[PrivilegedLayout::COMMAND],
             );
-            if active[e] && !ended {
+            let stepped = active[e] && !ended;
+            if stepped {
                 let env = venv.env(e);
                 gaits[e].record(
                     dt,
@@ -170,7 +171,7 @@ pub fn evaluate_against(
                 venv.terminated[e] == 1,
                 venv.timed_out[e] == 1,
             );
-            if let (Some(hook), true) = (&features, active[e] && !ended) {
+            if let (Some(hook), true) = (&features, stepped) {
                 let s = &mut state_features[e * fd..(e + 1) * fd];
                 pairs.extend_from_slice(s);
                 hook(venv.env_mut(e), s);

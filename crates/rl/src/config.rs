@@ -35,18 +35,6 @@ pub struct CurriculumStage {
     pub env: toml::Table,
 }
 
-/// Merges `over` into `base`, table by table (a value that is not a table replaces).
-fn merge_toml(base: &mut toml::Table, over: &toml::Table) {
-    for (k, v) in over {
-        match (base.get_mut(k), v) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_toml(b, o),
-            _ => {
-                base.insert(k.clone(), v.clone());
-            }
-        }
-    }
-}
-
 /// Ranking the run's own snapshots when training ends (`drdp expert train`; needs
 /// `runner.keep_snapshots`): every snapshot's mean-action policy is evaluated on each target
 /// with a validation seed — not the seeds results are reported on — and the best is written
@@ -301,21 +289,20 @@ impl ExpertConfig {
         if stages.clone().next().is_none() {
             return Ok(self.env.clone());
         }
-        let mut table = toml::Table::try_from(&self.env).expect("SimConfig serializes");
-        for s in stages {
-            merge_toml(&mut table, &s.env);
-        }
-        let at = |m: String| {
+        let at = |e: drdp_sim::SimError| {
+            let m = match e {
+                drdp_sim::SimError::Config { key, message } if key == "curriculum" => message,
+                drdp_sim::SimError::Config { key, message } => format!("env.{key}: {message}"),
+                other => other.to_string(),
+            };
             ConfigError(format!(
-                "config `curriculum` (stage from iteration {iteration}): env.{}",
-                m.trim().replace('\n', " ")
+                "config `curriculum` (stage from iteration {iteration}): {m}"
             ))
         };
-        let env: SimConfig = table
-            .try_into()
-            .map_err(|e: toml::de::Error| at(e.to_string()))?;
-        env.validate()
-            .map_err(|e| at(e.to_string().trim_start_matches("config `").to_string()))?;
+        let mut env = self.env.clone();
+        for s in stages {
+            env = env.with_table(&s.env, "curriculum").map_err(at)?;
+        }
         Ok(env)
     }
 

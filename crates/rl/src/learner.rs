@@ -257,17 +257,14 @@ impl Learner {
                 }
                 self.opt.zero_grad();
                 total.backward();
-                if self.disc_lr > 0.0 {
-                    let (ppo_lr, disc_lr) = (self.lr, self.disc_lr);
-                    stats.grad_norm += self
-                        .opt
-                        .clip_grad_norm_of(self.cfg.max_grad_norm, |n| !is_disc(n));
-                    self.opt
-                        .step_with(|n| if is_disc(n) { disc_lr } else { ppo_lr });
-                } else {
-                    stats.grad_norm += self.opt.clip_grad_norm(self.cfg.max_grad_norm);
-                    self.opt.step(self.lr);
-                }
+                // With its own rate the discriminator steps outside the PPO clip; otherwise
+                // one clip and one rate cover both networks.
+                let (own, ppo_lr, disc_lr) = (self.disc_lr > 0.0, self.lr, self.disc_lr);
+                stats.grad_norm += self
+                    .opt
+                    .clip_grad_norm_of(self.cfg.max_grad_norm, |n| !(own && is_disc(n)));
+                self.opt
+                    .step_with(|n| if own && is_disc(n) { disc_lr } else { ppo_lr });
                 stats.surrogate += loss.surrogate;
                 stats.value_loss += loss.value;
                 stats.entropy += loss.entropy;

@@ -156,38 +156,44 @@ impl SimConfig {
         Self::from_toml_str(text, Path::new(&format!("configs/env/{name}.toml")))
     }
 
-    /// This config with one setting replaced: `key` a dotted TOML path
-    /// (`physics.terrain_contacts`), `value` a TOML value (`"feet"`, `0.5`, `[0, 1]`; a bare
-    /// word is taken as a string). An unknown key or a bad value is an error naming it.
-    pub fn with_setting(&self, key: &str, value: &str) -> Result<SimConfig> {
-        let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
-            .ok()
-            .and_then(|mut t| t.remove("v"))
-            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    /// This config with `over` (tables below the config's root, e.g. `{rewards = {action_rate
+    /// = -0.01}}`) merged in table by table, then checked; a key the config does not have, or a
+    /// bad value, is an error (`key` names the override in it).
+    pub fn with_table(&self, over: &toml::Table, key: &str) -> Result<SimConfig> {
         let mut table = toml::Table::try_from(self).expect("SimConfig always serializes");
-        let parts: Vec<&str> = key.split('.').collect();
-        let mut node = &mut table;
-        for p in &parts[..parts.len() - 1] {
-            node = match node.get_mut(*p) {
-                Some(toml::Value::Table(t)) => t,
-                _ => {
-                    return Err(config_err(
-                        key,
-                        format!("no setting `{key}` (no table `{p}`)"),
-                    ))
-                }
-            };
-        }
-        let last = parts[parts.len() - 1];
-        if !node.contains_key(last) {
-            return Err(config_err(key, format!("no setting `{key}`")));
-        }
-        node.insert(last.to_string(), parsed);
+        merge_toml(&mut table, over);
         let cfg: SimConfig = table.try_into().map_err(|e: toml::de::Error| {
             config_err(key, e.to_string().trim().replace('\n', " "))
         })?;
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// This config with one setting replaced: `key` a dotted TOML path
+    /// (`physics.terrain_contacts`), `value` a TOML value (`"feet"`, `0.5`, `[0, 1]`; a bare
+    /// word is taken as a string). An unknown key or a bad value is an error naming it.
+    pub fn with_setting(&self, key: &str, value: &str) -> Result<SimConfig> {
+        let mut node = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        let table = toml::Table::try_from(self).expect("SimConfig always serializes");
+        let parts: Vec<&str> = key.split('.').collect();
+        let mut at = &table;
+        for (i, p) in parts.iter().enumerate() {
+            match at.get(*p) {
+                Some(toml::Value::Table(t)) if i + 1 < parts.len() => at = t,
+                Some(_) if i + 1 == parts.len() => {}
+                _ => return Err(config_err(key, format!("no setting `{key}`"))),
+            }
+        }
+        for p in parts.iter().rev() {
+            node = toml::Value::Table(toml::Table::from_iter([(p.to_string(), node)]));
+        }
+        match node {
+            toml::Value::Table(over) => self.with_table(&over, key),
+            _ => unreachable!("wrapped in at least one table"),
+        }
     }
 
     pub fn to_toml(&self) -> String {
@@ -1090,5 +1096,17 @@ mod tests {
         assert_eq!(kp[9], g.ankle.kp);
         assert_eq!(kp[10], g.torso.kp);
         assert_eq!(kd[18], g.elbow.kd);
+    }
+}
+
+/// Merges `over` into `base`, table by table (a value that is not a table replaces).
+fn merge_toml(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_toml(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
     }
 }
