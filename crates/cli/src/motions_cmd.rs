@@ -2,7 +2,7 @@
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use drdp_motion::bvh::{self, BvhImportConfig};
-use drdp_motion::{default_reference_set, Clip, GaitParams, IkConfig, Retargeter};
+use drdp_motion::{reference_clips, Clip, ClipKind, GaitParams, IkConfig, Retargeter};
 use drdp_sim::default_assets_dir;
 use serde_json::json;
 use std::path::PathBuf;
@@ -27,6 +27,13 @@ pub struct SynthArgs {
     params: Option<PathBuf>,
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Only these clip kinds, comma-separated clip names (e.g. walk_forward); default: all.
+    #[arg(long, value_delimiter = ',')]
+    kinds: Vec<String>,
+    /// Appended to every clip's name and file name (e.g. `_fast` for a faster set that
+    /// trains beside the shipped one through `amp.extra_clips`).
+    #[arg(long, default_value = "")]
+    suffix: String,
     #[arg(long)]
     assets: Option<PathBuf>,
     #[arg(long)]
@@ -82,9 +89,28 @@ fn synth(a: SynthArgs) -> Result<()> {
         }
         None => GaitParams::default(),
     };
+    let kinds: Vec<ClipKind> = if a.kinds.is_empty() {
+        ClipKind::ALL.to_vec()
+    } else {
+        a.kinds
+            .iter()
+            .map(|k| {
+                ClipKind::ALL
+                    .into_iter()
+                    .find(|c| c.name() == k.trim())
+                    .ok_or_else(|| {
+                        let known: Vec<&str> = ClipKind::ALL.iter().map(|c| c.name()).collect();
+                        anyhow::anyhow!("--kinds: no clip kind `{k}` (kinds: {})", known.join(", "))
+                    })
+            })
+            .collect::<Result<_>>()?
+    };
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let assets = a.assets.unwrap_or_else(default_assets_dir);
-    let set = default_reference_set(&assets, &params, a.seed)?;
+    let mut set = reference_clips(&assets, &params, a.seed, &kinds)?;
+    for (clip, _) in &mut set {
+        clip.name.push_str(&a.suffix);
+    }
     let mut clips = Vec::new();
     for (clip, report) in &set {
         let path = a.out.join(format!("{}.npz", clip.name));

@@ -33,10 +33,21 @@ pub fn default_reference_set(
     params: &GaitParams,
     seed: u64,
 ) -> Result<Vec<(Clip, RetargetReport)>> {
+    reference_clips(assets, params, seed, &ClipKind::ALL)
+}
+
+/// As `default_reference_set`, for the given clip kinds only (e.g. a faster forward walk
+/// beside the shipped set).
+pub fn reference_clips(
+    assets: &Path,
+    params: &GaitParams,
+    seed: u64,
+    kinds: &[ClipKind],
+) -> Result<Vec<(Clip, RetargetReport)>> {
     let mut rt = Retargeter::new(assets, IkConfig::default())?;
     let pose = drdp_sim::SimConfig::default().control.default_joint_pos_rad;
     let nominal = Nominal::of_h1(&mut rt, &pose);
-    ClipKind::ALL
+    kinds
         .iter()
         .map(|&kind| {
             let traj = synthesize(kind, params, &nominal, seed);
