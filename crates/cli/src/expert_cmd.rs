@@ -102,8 +102,8 @@ pub struct EvalArgs {
     #[command(flatten)]
     episodes: Episodes,
     /// Override the command (vx,vy,yaw_rate), e.g. -0.5,0,0 to check walking backward.
-    #[arg(long, allow_hyphen_values = true)]
-    command: Option<String>,
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_command)]
+    command: Option<[f64; 3]>,
     /// Change one setting of the target's env config, KEY=VALUE with KEY a TOML path, e.g.
     /// physics.terrain_contacts=feet (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -146,6 +146,9 @@ pub struct RankArgs {
     pub(crate) run: PathBuf,
     #[arg(long, default_value = "randomized")]
     pub(crate) target: String,
+    /// Hold this command (vx,vy,yaw_rate) for the whole episode, e.g. 0,0,0.5.
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_command)]
+    pub(crate) command: Option<[f64; 3]>,
     #[command(flatten)]
     pub(crate) episodes: Episodes,
     /// The best snapshot is the best-tracking one among those with at least this success
@@ -155,6 +158,14 @@ pub struct RankArgs {
     /// Print the ranking as JSON lines instead of a table.
     #[arg(long)]
     pub(crate) json: bool,
+    /// Instead of one target: the whole end-of-training ranking — every target and command
+    /// of a `[rank]` section (the run's own `config.toml`, or --config's), the best written
+    /// as RUN/best/ — e.g. to rank a finished run on held commands it was not ranked on.
+    #[arg(long, conflicts_with_all = ["target", "command", "min_success", "json"])]
+    pub(crate) best: bool,
+    /// The expert config whose `[rank]` --best uses (default: RUN/config.toml).
+    #[arg(long, requires = "best")]
+    pub(crate) config: Option<PathBuf>,
 }
 
 pub fn run(cmd: ExpertCommand) -> Result<()> {
@@ -239,26 +250,35 @@ fn train(a: TrainArgs) -> Result<()> {
     Ok(())
 }
 
+/// "vx,vy,yaw_rate" as three numbers.
+fn parse_command(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("`{s}`: use vx,vy,yaw_rate, e.g. -0.5,0,0"))?;
+    match v[..] {
+        [vx, vy, w] if v.iter().all(|x| x.is_finite()) => Ok([vx, vy, w]),
+        _ => Err(format!("`{s}`: use three finite numbers vx,vy,yaw_rate")),
+    }
+}
+
+/// The env config of `target` with its command held at `command` (vx, vy, yaw rate) for the
+/// whole episode.
+pub(crate) fn command_config(target: Target, command: [f64; 3]) -> Result<drdp_sim::SimConfig> {
+    let mut cfg = target.config()?;
+    let point = drdp_sim::config::Range::point;
+    cfg.commands.lin_vel_x_mps = point(command[0]);
+    cfg.commands.lin_vel_y_mps = point(command[1]);
+    cfg.commands.ang_vel_yaw_radps = point(command[2]);
+    Ok(cfg)
+}
+
 fn eval(a: EvalArgs) -> Result<()> {
     let target = Target::parse(&a.target)?;
     let mut policy = ExpertPolicy::load(&a.checkpoint)
         .with_context(|| format!("loading the expert from {}", a.checkpoint.display()))?;
-    let cfg = match &a.command {
-        Some(c) => {
-            let v: Vec<f64> = c
-                .split(',')
-                .map(|x| x.trim().parse::<f64>())
-                .collect::<Result<_, _>>()
-                .context("--command must be vx,vy,yaw_rate")?;
-            anyhow::ensure!(v.len() == 3, "--command must be vx,vy,yaw_rate");
-            let mut cfg = target.config()?;
-            cfg.commands.lin_vel_x_mps = drdp_sim::config::Range::point(v[0]);
-            cfg.commands.lin_vel_y_mps = drdp_sim::config::Range::point(v[1]);
-            cfg.commands.ang_vel_yaw_radps = drdp_sim::config::Range::point(v[2]);
-            Some(cfg)
-        }
-        None => None,
-    };
+    let cfg = a.command.map(|c| command_config(target, c)).transpose()?;
     let cfg = match a.settings.is_empty() {
         true => cfg,
         false => {

@@ -1,8 +1,8 @@
 //! Ranking an expert run's kept snapshots by evaluation: `drdp expert rank` (one target, a
 //! table), and the ranking `drdp expert train` runs when it ends (`[rank]` in the config:
-//! every target, a validation seed, the best written as `RUN/best/`). Each snapshot's
-//! result is cached as soon as it is known (`snapshots/ranking-TARGET-ENVS-SEED.jsonl`), so
-//! a killed ranking resumes where it stopped.
+//! every target and held command, a validation seed, the best written as `RUN/best/`). Each
+//! snapshot's result is cached as soon as it is known
+//! (`snapshots/ranking-CASE-ENVS-SEED.jsonl`), so a killed ranking resumes where it stopped.
 use crate::expert_cmd::{Episodes, RankArgs};
 use anyhow::{Context, Result};
 use drdp_eval::{EvalResult, Target};
@@ -17,9 +17,45 @@ struct Ranked {
     result: EvalResult,
 }
 
-/// The index of the best snapshot, given each one's results on every target: the lowest
-/// mean tracking error among those with success ≥ `min_success` on every target, else the
-/// one whose worst success is highest (ties: lower tracking).
+/// What a snapshot is ranked on: a target with its own command, or the target with one
+/// command held for the whole episode.
+#[derive(Debug, Clone, Copy)]
+pub struct Case {
+    pub target: Target,
+    pub command: Option<[f64; 3]>,
+}
+
+impl Case {
+    /// "flat", or "flat @ (-0.5, 0, 0)".
+    pub fn label(&self) -> String {
+        match self.command {
+            None => self.target.name().to_string(),
+            Some(c) => format!("{} @ ({}, {}, {})", self.target.name(), c[0], c[1], c[2]),
+        }
+    }
+    /// The case in a file name: "flat", "flat-cmd-0.5_0_0".
+    fn file_label(&self) -> String {
+        match self.command {
+            None => self.target.name().to_string(),
+            Some(c) => format!("{}-cmd{}_{}_{}", self.target.name(), c[0], c[1], c[2]),
+        }
+    }
+    fn config(&self) -> Result<Option<drdp_sim::SimConfig>> {
+        self.command
+            .map(|c| crate::expert_cmd::command_config(self.target, c))
+            .transpose()
+    }
+}
+
+/// A result's error: linear tracking (m/s) plus the yaw-rate error (rad/s) — turning in
+/// place has no linear velocity to miss.
+fn error(r: &EvalResult) -> f64 {
+    r.metrics.tracking + r.yaw_rate_error
+}
+
+/// The index of the best snapshot, given each one's results on every case: the lowest mean
+/// error (`error`) among those with success ≥ `min_success` on every case, else the one
+/// whose worst success is highest (ties: lower error).
 pub fn best_snapshot(results: &[Vec<&EvalResult>], min_success: f64) -> Option<usize> {
     let worst_success = |i: &usize| {
         results[*i]
@@ -27,9 +63,8 @@ pub fn best_snapshot(results: &[Vec<&EvalResult>], min_success: f64) -> Option<u
             .map(|r| r.metrics.success_rate)
             .fold(f64::INFINITY, f64::min)
     };
-    let tracking = |i: &usize| {
-        results[*i].iter().map(|r| r.metrics.tracking).sum::<f64>() / results[*i].len() as f64
-    };
+    let tracking =
+        |i: &usize| results[*i].iter().map(|r| error(r)).sum::<f64>() / results[*i].len() as f64;
     let reaching = |i: &usize| worst_success(i) >= min_success;
     let all = 0..results.len();
     if all.clone().any(|i| reaching(&i)) {
@@ -68,21 +103,23 @@ fn snapshots(run: &Path) -> Result<Vec<String>> {
     Ok(snaps)
 }
 
-/// Every snapshot of `run` evaluated on `target`, in snapshot order (cached results first,
+/// Every snapshot of `run` evaluated on `case`, in snapshot order (cached results first,
 /// then the missing ones, each appended to the cache when done).
-fn evaluate_snapshots(run: &Path, target: Target, episodes: &Episodes) -> Result<Vec<Ranked>> {
+fn evaluate_snapshots(run: &Path, case: &Case, episodes: &Episodes) -> Result<Vec<Ranked>> {
     let snaps = snapshots(run)?;
     let dir = run.join("snapshots");
     let cache = dir.join(format!(
         "ranking-{}-{}-{}.jsonl",
-        target.name(),
+        case.file_label(),
         episodes.envs,
         episodes.seed
     ));
-    // Earlier results; an unreadable line (a killed write) is dropped and redone.
+    // Earlier results; an unreadable line (a killed write) is dropped and redone, and so is
+    // one written before evaluations measured the yaw-rate error (it would count as 0).
     let mut done: Vec<Ranked> = std::fs::read_to_string(&cache)
         .unwrap_or_default()
         .lines()
+        .filter(|l| l.contains("\"yaw_rate_error\""))
         .filter_map(|l| serde_json::from_str(l).ok())
         .collect();
     done.retain(|r| snaps.contains(&r.snapshot));
@@ -103,11 +140,11 @@ fn evaluate_snapshots(run: &Path, target: Target, episodes: &Episodes) -> Result
         .expect("template"),
     );
     for s in todo {
-        bar.set_message(format!("{s} on {}", target.name()));
+        bar.set_message(format!("{s} on {}", case.label()));
         let path = dir.join(s);
         let mut policy = ExpertPolicy::load(&path)
             .with_context(|| format!("loading the expert from {}", path.display()))?;
-        let result = episodes.evaluate(&mut policy, target, None, false)?;
+        let result = episodes.evaluate(&mut policy, case.target, case.config()?, false)?;
         let r = Ranked {
             snapshot: s.clone(),
             result,
@@ -121,20 +158,41 @@ fn evaluate_snapshots(run: &Path, target: Target, episodes: &Episodes) -> Result
     Ok(done)
 }
 
-/// One table row's metrics: "success  tracking  smoothness  (vx, vy)".
+/// One table row's metrics: "success  tracking  yaw error  smoothness  (vx, vy, yaw rate)".
 fn row(r: &EvalResult) -> String {
     let m = &r.metrics;
     let v = r.mean_velocity_xy;
     format!(
-        "{:>7.3}  {:>12.3}  {:>10.1}  ({:.3}, {:.3})",
-        m.success_rate, m.tracking, m.smoothness, v[0], v[1]
+        "{:>7.3}  {:>12.3}  {:>13.3}  {:>10.1}  ({:.3}, {:.3}, {:.3})",
+        m.success_rate, m.tracking, r.yaw_rate_error, m.smoothness, v[0], v[1], r.mean_yaw_rate
     )
 }
 
-/// `drdp expert rank`: one target, a table (or JSON lines), the best snapshot named.
+/// `drdp expert rank`: one target, a table (or JSON lines), the best snapshot named; with
+/// `--best` the whole ranking of a `[rank]` section, written as RUN/best/.
 pub fn rank(a: RankArgs) -> Result<()> {
+    if a.best {
+        let path = a
+            .config
+            .clone()
+            .unwrap_or_else(|| a.run.join("config.toml"));
+        let cfg = drdp_rl::config::ExpertConfig::from_file(&path)?;
+        let table = rank_run(
+            &a.run,
+            &cfg.rank,
+            a.episodes.threads,
+            a.episodes.assets.as_deref(),
+        )?;
+        println!("{table}");
+        eprintln!("best policy in {}", a.run.join("best").display());
+        return Ok(());
+    }
     let target = Target::parse(&a.target)?;
-    let done = evaluate_snapshots(&a.run, target, &a.episodes)?;
+    let case = Case {
+        target,
+        command: a.command,
+    };
+    let done = evaluate_snapshots(&a.run, &case, &a.episodes)?;
     let results: Vec<Vec<&EvalResult>> = done.iter().map(|r| vec![&r.result]).collect();
     let best = best_snapshot(&results, a.min_success);
     if a.json {
@@ -145,11 +203,11 @@ pub fn rank(a: RankArgs) -> Result<()> {
         println!(
             "{} on {} ({} envs, seed {}):",
             a.run.display(),
-            target.name(),
+            case.label(),
             a.episodes.envs,
             a.episodes.seed
         );
-        println!("  snapshot   success  tracking m/s  smoothness  mean velocity m/s");
+        println!("  snapshot   success  tracking m/s  yaw err rad/s  smoothness  mean (vx, vy, yaw rate)");
         for (i, r) in done.iter().enumerate() {
             let mark = if Some(i) == best { "*" } else { " " };
             println!("{mark} {:<10} {}", r.snapshot, row(&r.result));
@@ -169,11 +227,14 @@ struct Ranking<'a> {
     envs: usize,
     seed: u64,
     min_success: f64,
-    /// Per snapshot, its result on each target.
+    /// The cases, in the order of each snapshot's results.
+    cases: Vec<String>,
+    /// Per snapshot, its result on each case.
     snapshots: Vec<(&'a str, Vec<&'a EvalResult>)>,
 }
 
-/// The ranking at the end of `drdp expert train`: every snapshot on every target of `cfg`,
+/// The ranking at the end of `drdp expert train`: every snapshot on every target and
+/// command of `cfg`,
 /// the best one's policy copied to `RUN/best/policy/` with `ranking.json` and `ranking.md`
 /// beside it (one commit: a kill leaves the old `best/` or the new one). Returns the table.
 pub fn rank_run(
@@ -188,44 +249,53 @@ pub fn rank_run(
         threads,
         assets: assets.map(Path::to_path_buf),
     };
-    let targets: Vec<Target> = cfg
+    let mut cases: Vec<Case> = cfg
         .targets
         .iter()
-        .map(|t| Target::parse(t))
-        .collect::<Result<_, _>>()?;
-    let per_target: Vec<Vec<Ranked>> = targets
-        .iter()
-        .map(|&t| evaluate_snapshots(run, t, &episodes))
+        .map(|t| {
+            Ok(Case {
+                target: Target::parse(t)?,
+                command: None,
+            })
+        })
         .collect::<Result<_>>()?;
-    let names: Vec<&str> = per_target[0].iter().map(|r| r.snapshot.as_str()).collect();
+    cases.extend(cfg.commands.iter().map(|&c| Case {
+        target: Target::Flat,
+        command: Some(c),
+    }));
+    let per_case: Vec<Vec<Ranked>> = cases
+        .iter()
+        .map(|c| evaluate_snapshots(run, c, &episodes))
+        .collect::<Result<_>>()?;
+    let names: Vec<&str> = per_case[0].iter().map(|r| r.snapshot.as_str()).collect();
     let results: Vec<Vec<&EvalResult>> = (0..names.len())
-        .map(|i| per_target.iter().map(|rs| &rs[i].result).collect())
+        .map(|i| per_case.iter().map(|rs| &rs[i].result).collect())
         .collect();
     let best = best_snapshot(&results, cfg.min_success).expect("at least one snapshot");
     let mut table = format!(
-        "{} snapshots of {} ({} envs per target, validation seed {}; best: lowest mean tracking \
-         with success ≥ {} on every target)\n\n| snapshot |",
+        "{} snapshots of {} ({} envs per case, validation seed {}; best: lowest mean error — \
+         tracking m/s + yaw-rate error rad/s — with success ≥ {} on every case)\n\n| snapshot |",
         names.len(),
         run.display(),
         cfg.envs,
         cfg.seed,
         cfg.min_success
     );
-    for t in &targets {
+    for c in &cases {
         table += &format!(
-            " {0} success | {0} tracking m/s | {0} smoothness |",
-            t.name()
+            " {0} success | {0} tracking m/s | {0} yaw err rad/s | {0} smoothness |",
+            c.label()
         );
     }
-    table += &format!("\n|---|{}\n", "---|---|---|".repeat(targets.len()));
+    table += &format!("\n|---|{}\n", "---|---|---|---|".repeat(cases.len()));
     for (i, name) in names.iter().enumerate() {
         let mark = if i == best { " (best)" } else { "" };
         table += &format!("| {name}{mark} |");
         for r in &results[i] {
             let m = &r.metrics;
             table += &format!(
-                " {:.3} | {:.3} | {:.1} |",
-                m.success_rate, m.tracking, m.smoothness
+                " {:.3} | {:.3} | {:.3} | {:.1} |",
+                m.success_rate, m.tracking, r.yaw_rate_error, m.smoothness
             );
         }
         table += "\n";
@@ -235,6 +305,7 @@ pub fn rank_run(
         envs: cfg.envs,
         seed: cfg.seed,
         min_success: cfg.min_success,
+        cases: cases.iter().map(Case::label).collect(),
         snapshots: names.iter().copied().zip(results.iter().cloned()).collect(),
     };
     let source = run.join("snapshots").join(names[best]).join("policy");
@@ -278,6 +349,17 @@ mod tests {
         // None reaches the bar: the most successful one.
         assert_eq!(best_snapshot(&one, 0.995), Some(2));
         assert_eq!(best_snapshot(&[], 0.95), None);
+    }
+
+    #[test]
+    fn best_snapshot_counts_the_yaw_rate_error() {
+        // Same linear tracking; snapshot 0 ignores a turning command (yaw error 0.5).
+        let mut stands = result(1.0, 0.10);
+        stands.yaw_rate_error = 0.5;
+        let mut turns = result(1.0, 0.12);
+        turns.yaw_rate_error = 0.1;
+        let rs = vec![vec![&stands], vec![&turns]];
+        assert_eq!(best_snapshot(&rs, 0.95), Some(1));
     }
 
     #[test]

@@ -84,7 +84,7 @@ fn train_with_rank_writes_the_best_snapshot_and_its_table() {
     // One command: flat ground first, terrain from checkpoint 2 on, then the ranking.
     let d = tiny_run_folder(
         "train-rank",
-        "[rank]\nenabled = true\nenvs = 2\nseed = 7\n\
+        "[rank]\nenabled = true\nenvs = 2\nseed = 7\ncommands = [[0.0, 0.0, 0.5]]\n\
          [[curriculum]]\nfrom_iteration = 2\nenv.randomization.terrain.enabled = true\n",
     );
     let table = drdp(
@@ -106,6 +106,31 @@ fn train_with_rank_writes_the_best_snapshot_and_its_table() {
     let name = ranking["best"].as_str().unwrap();
     assert!(table.contains(&format!("| {name} (best)")), "{table}");
     assert_eq!(ranking["snapshots"].as_array().unwrap().len(), 2);
+    // Three cases: both targets and the held turning command, each result measuring the
+    // yaw-rate error against its own command.
+    assert_eq!(
+        ranking["cases"],
+        serde_json::json!(["flat", "randomized", "flat @ (0, 0, 0.5)"])
+    );
+    assert!(
+        table.contains("flat @ (0, 0, 0.5) yaw err rad/s"),
+        "{table}"
+    );
+    for snap in ranking["snapshots"].as_array().unwrap() {
+        let results = snap[1].as_array().unwrap();
+        assert_eq!(results.len(), 3);
+        let turn = &results[2];
+        let err = turn["yaw_rate_error"].as_f64().unwrap();
+        let reached = turn["mean_yaw_rate"].as_f64().unwrap();
+        // Each episode's error is ≥ its |mean miss| (|mean(x)| ≤ mean|x|).
+        assert!(err + 1e-9 >= (0.5 - reached).abs(), "{turn}");
+    }
+    assert!(d
+        .join("run/snapshots/ranking-flat-cmd0_0_0.5-2-7.jsonl")
+        .exists());
+    // `expert rank --best` redoes that ranking from the run's own config (all cached here).
+    let again = drdp(&["expert", "rank", "run", "--best", "--threads", "1"], &d);
+    assert_eq!(again, table);
     // best/ holds that snapshot's policy, byte for byte, and it evaluates.
     let policy = |p: &Path| std::fs::read(p.join("policy/policy.safetensors")).unwrap();
     assert_eq!(policy(&best), policy(&d.join("run/snapshots").join(name)));

@@ -28,6 +28,12 @@ pub struct EvalResult {
     /// it tells a tracking bias (slow, crabwise) from the stride's oscillation.
     #[serde(default)]
     pub mean_velocity_xy: [f64; 2],
+    /// Mean over steps and episodes of |ω_z − ω̂_z| (rad/s), and the mean yaw rate reached:
+    /// the tracking error counts linear velocity only. Absent (0) from older results.
+    #[serde(default)]
+    pub yaw_rate_error: f64,
+    #[serde(default)]
+    pub mean_yaw_rate: f64,
     /// How it walks (`gait`): none when no episode stepped. Absent from results written
     /// before it existed.
     #[serde(default)]
@@ -44,7 +50,7 @@ impl std::fmt::Display for EvalResult {
         let m = &self.metrics;
         write!(
             f,
-            "{} on {}: success {:.3} ± {:.3}, tracking {:.3} ± {:.3} m/s, smoothness {:.2} ± {:.2} ({} episodes; mean velocity ({:.3}, {:.3}) m/s)",
+            "{} on {}: success {:.3} ± {:.3}, tracking {:.3} ± {:.3} m/s, smoothness {:.2} ± {:.2} ({} episodes; mean velocity ({:.3}, {:.3}) m/s; yaw rate {:.3} rad/s, error {:.3})",
             self.policy,
             self.target.name(),
             m.success_rate,
@@ -55,7 +61,9 @@ impl std::fmt::Display for EvalResult {
             m.smoothness_std,
             self.episodes,
             self.mean_velocity_xy[0],
-            self.mean_velocity_xy[1]
+            self.mean_velocity_xy[1],
+            self.mean_yaw_rate,
+            self.yaw_rate_error
         )?;
         match &self.gait {
             Some(g) => write!(f, "; {g}")?,
@@ -150,8 +158,9 @@ pub fn evaluate_against(
             } else {
                 &venv.privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM]
             };
-            let (vel, cmd) = (
+            let (vel, ang, cmd) = (
                 &p[PrivilegedLayout::BASE_LIN_VEL],
+                &p[PrivilegedLayout::BASE_ANG_VEL],
                 &p[PrivilegedLayout::COMMAND],
             );
             let stepped = active[e] && !ended;
@@ -165,8 +174,8 @@ pub fn evaluate_against(
                 );
             }
             ep.record(
-                [vel[0], vel[1]],
-                [cmd[0], cmd[1]],
+                [vel[0], vel[1], ang[2]],
+                [cmd[0], cmd[1], cmd[2]],
                 &actions[e * ACTION_DIM..(e + 1) * ACTION_DIM],
                 venv.terminated[e] == 1,
                 venv.timed_out[e] == 1,
@@ -181,6 +190,8 @@ pub fn evaluate_against(
     }
     let s = Summary::of_episodes(&eps);
     let lengths: Vec<f64> = eps.iter().map(|e| e.steps as f64 * dt).collect();
+    let mean_of =
+        |f: &dyn Fn(&EpisodeMetrics) -> f64| mean_std(&eps.iter().map(f).collect::<Vec<_>>()).0;
     Ok(EvalResult {
         target,
         policy: policy.name(),
@@ -188,8 +199,9 @@ pub fn evaluate_against(
         steps,
         metrics: s,
         mean_episode_length_s: mean_std(&lengths).0,
-        mean_velocity_xy: [0, 1]
-            .map(|i| mean_std(&eps.iter().map(|e| e.mean_velocity()[i]).collect::<Vec<_>>()).0),
+        mean_velocity_xy: [0, 1].map(|i| mean_of(&|e| e.mean_velocity()[i])),
+        yaw_rate_error: mean_of(&|e| e.yaw_rate_error()),
+        mean_yaw_rate: mean_of(&|e| e.mean_velocity()[2]),
         gait: GaitSummary::of(&gaits),
         style: reference.and_then(|r| r.distance(&pairs)),
     })

@@ -2,6 +2,9 @@
 //! are tested on hand-made trajectories, apart from any simulation:
 //! - success: the episode was not terminated (fall, base contact) before its end;
 //! - tracking: mean over the episode's steps of ‖v_xy − v̂_xy‖ (m/s);
+//!   beside it, not in the study's tables: the yaw-rate error, mean of |ω_z − ω̂_z| (rad/s) —
+//!   a policy that stands still under a pure turning command tracks its zero linear velocity;
+//!   this is what catches it;
 //! - smoothness: Σ_t ‖a_t − a_{t−1}‖² over the episode.
 use serde::{Deserialize, Serialize};
 
@@ -10,7 +13,8 @@ use serde::{Deserialize, Serialize};
 pub struct EpisodeMetrics {
     pub steps: u32,
     tracking_sum: f64,
-    velocity_sum: [f64; 2],
+    yaw_error_sum: f64,
+    velocity_sum: [f64; 3],
     smooth_sum: f64,
     prev_action: Option<Vec<f32>>,
     pub terminated: bool,
@@ -19,12 +23,12 @@ pub struct EpisodeMetrics {
 
 impl EpisodeMetrics {
     /// Records one control step: the base velocity reached and the command it was asked for
-    /// (xy, base frame), the action taken, and how the step ended. Steps after the episode
-    /// ended are ignored.
+    /// (vx, vy in the base frame, yaw rate ω_z), the action taken, and how the step ended.
+    /// Steps after the episode ended are ignored.
     pub fn record(
         &mut self,
-        velocity_xy: [f32; 2],
-        command_xy: [f32; 2],
+        velocity: [f32; 3],
+        command: [f32; 3],
         action: &[f32],
         terminated: bool,
         timed_out: bool,
@@ -32,11 +36,12 @@ impl EpisodeMetrics {
         if self.finished {
             return;
         }
-        let err = ((velocity_xy[0] - command_xy[0]) as f64)
-            .hypot((velocity_xy[1] - command_xy[1]) as f64);
+        let err = ((velocity[0] - command[0]) as f64).hypot((velocity[1] - command[1]) as f64);
         self.tracking_sum += err;
-        self.velocity_sum[0] += velocity_xy[0] as f64;
-        self.velocity_sum[1] += velocity_xy[1] as f64;
+        self.yaw_error_sum += ((velocity[2] - command[2]) as f64).abs();
+        for (sum, v) in self.velocity_sum.iter_mut().zip(velocity) {
+            *sum += v as f64;
+        }
         if let Some(prev) = &self.prev_action {
             self.smooth_sum += action
                 .iter()
@@ -62,15 +67,21 @@ impl EpisodeMetrics {
         self.tracking_sum / self.steps.max(1) as f64
     }
 
+    /// Mean over steps of |ω_z − ω̂_z| (rad/s).
+    pub fn yaw_rate_error(&self) -> f64 {
+        self.yaw_error_sum / self.steps.max(1) as f64
+    }
+
     pub fn smoothness(&self) -> f64 {
         self.smooth_sum
     }
 
-    /// Mean base velocity (xy, base frame): with the command it splits the tracking error
-    /// into a bias (walking slower, or crabwise) and the oscillation within each stride.
-    pub fn mean_velocity(&self) -> [f64; 2] {
+    /// Mean base velocity (vx, vy in the base frame, m/s; yaw rate, rad/s): with the command
+    /// it splits the tracking error into a bias (walking slower, or crabwise) and the
+    /// oscillation within each stride.
+    pub fn mean_velocity(&self) -> [f64; 3] {
         let n = self.steps.max(1) as f64;
-        [self.velocity_sum[0] / n, self.velocity_sum[1] / n]
+        self.velocity_sum.map(|v| v / n)
     }
 }
 
@@ -144,10 +155,10 @@ mod tests {
     #[test]
     fn a_terminating_episode_is_a_failure_and_stops_counting() {
         let mut e = EpisodeMetrics::default();
-        e.record([1.0, 0.0], [1.0, 0.0], &[0.0; 3], false, false);
-        e.record([0.0, 0.0], [1.0, 0.0], &[0.0; 3], true, false);
+        e.record([1.0, 0.0, 0.0], [1.0, 0.0, 0.0], &[0.0; 3], false, false);
+        e.record([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], &[0.0; 3], true, false);
         // After the fall nothing is recorded (the env was reset).
-        e.record([5.0, 5.0], [1.0, 0.0], &[9.0; 3], false, false);
+        e.record([5.0, 5.0, 0.0], [1.0, 0.0, 0.0], &[9.0; 3], false, false);
         assert!(!e.success());
         assert_eq!(e.steps, 2);
         assert!((e.tracking() - 0.5).abs() < 1e-12);
@@ -158,7 +169,13 @@ mod tests {
     fn a_constant_action_episode_has_smoothness_zero_and_succeeds_at_time_out() {
         let mut e = EpisodeMetrics::default();
         for t in 0..10 {
-            e.record([0.9, 0.0], [1.0, 0.0], &[0.3, -0.2], false, t == 9);
+            e.record(
+                [0.9, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                &[0.3, -0.2],
+                false,
+                t == 9,
+            );
         }
         assert!(e.success());
         assert!(e.finished);
@@ -173,20 +190,41 @@ mod tests {
         let mut e = EpisodeMetrics::default();
         for t in 0..5 {
             let s = if t % 2 == 0 { 1.0 } else { -1.0 };
-            e.record([0.6, 0.8], [0.0, 0.0], &[s, s], false, false);
+            e.record([0.6, 0.8, 0.0], [0.0, 0.0, 0.0], &[s, s], false, false);
         }
         assert!((e.tracking() - 1.0).abs() < 1e-6);
         assert!((e.mean_velocity()[0] - 0.6).abs() < 1e-6);
         assert!((e.mean_velocity()[1] - 0.8).abs() < 1e-6);
         assert!((e.smoothness() - 32.0).abs() < 1e-9);
+        assert_eq!(e.yaw_rate_error(), 0.0);
+    }
+
+    #[test]
+    fn standing_under_a_turning_command_tracks_but_misses_the_yaw_rate() {
+        // Told to turn at 0.5 rad/s in place: standing still has zero linear error, and the
+        // yaw-rate error is the whole command; turning at 0.3 leaves 0.2.
+        let mut stand = EpisodeMetrics::default();
+        let mut turn = EpisodeMetrics::default();
+        for _ in 0..4 {
+            stand.record([0.0, 0.0, 0.0], [0.0, 0.0, 0.5], &[0.0], false, false);
+            turn.record([0.0, 0.0, 0.3], [0.0, 0.0, 0.5], &[0.0], false, false);
+        }
+        assert_eq!(stand.tracking(), 0.0);
+        assert!((stand.yaw_rate_error() - 0.5).abs() < 1e-9);
+        assert!((turn.yaw_rate_error() - 0.2).abs() < 1e-6);
+        assert!((turn.mean_velocity()[2] - 0.3).abs() < 1e-6);
+        // Turning the other way is as wrong as its distance.
+        let mut wrong = EpisodeMetrics::default();
+        wrong.record([0.0, 0.0, -0.5], [0.0, 0.0, 0.5], &[0.0], false, false);
+        assert!((wrong.yaw_rate_error() - 1.0).abs() < 1e-9);
     }
 
     #[test]
     fn summaries_over_episodes_and_seeds() {
         let mut ok = EpisodeMetrics::default();
-        ok.record([1.0, 0.0], [1.0, 0.0], &[0.0], false, true);
+        ok.record([1.0, 0.0, 0.0], [1.0, 0.0, 0.0], &[0.0], false, true);
         let mut bad = EpisodeMetrics::default();
-        bad.record([0.0, 0.0], [1.0, 0.0], &[0.0], true, false);
+        bad.record([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], &[0.0], true, false);
         let s = Summary::of_episodes(&[ok, bad]);
         assert_eq!(s.success_rate, 0.5);
         assert_eq!(s.success_rate_std, 0.5);

@@ -50,10 +50,14 @@ pub struct RankConfig {
     pub envs: usize,
     /// The validation seed of the episodes (terrains, parameters, pushes).
     pub seed: u64,
-    /// The best snapshot is the one with the lowest mean tracking error over the targets
-    /// among those with at least this success rate on every target (if none: the one whose
-    /// worst success rate is highest).
+    /// The best snapshot is the one with the lowest mean error (linear tracking, m/s, plus
+    /// yaw-rate error, rad/s) over the targets and commands among those with at least this
+    /// success rate on every one (if none: the one whose worst success rate is highest).
     pub min_success: f64,
+    /// More cases: each command (vx, vy, yaw rate) held for a whole episode on the flat
+    /// target, e.g. `[[-0.5, 0, 0], [0, 0.3, 0], [0, 0, 0.5]]`, so a snapshot that walks
+    /// forward well but ignores backward, sideways or turning commands does not win.
+    pub commands: Vec<[f64; 3]>,
 }
 
 impl Default for RankConfig {
@@ -64,6 +68,7 @@ impl Default for RankConfig {
             envs: 50,
             seed: 1000,
             min_success: 0.95,
+            commands: Vec::new(),
         }
     }
 }
@@ -432,6 +437,9 @@ impl ExpertConfig {
             }
             if !(0.0..=1.0).contains(&k.min_success) {
                 return bad("rank.min_success", "must be in [0, 1]");
+            }
+            if let Some(c) = k.commands.iter().find(|c| c.iter().any(|v| !v.is_finite())) {
+                return bad("rank.commands", &format!("{c:?} is not finite"));
             }
         }
         let r = &self.runner;

@@ -338,6 +338,12 @@ fn a_bad_curriculum_is_a_clear_error() {
         c.runner.keep_snapshots = false;
     });
     assert!(e.contains("keep_snapshots"), "{e}");
+    let e = err(&|c| {
+        c.rank.enabled = true;
+        c.runner.keep_snapshots = true;
+        c.rank.commands = vec![[0.0, f64::NAN, 0.0]];
+    });
+    assert!(e.contains("rank.commands"), "{e}");
 }
 
 #[test]
