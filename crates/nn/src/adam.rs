@@ -120,12 +120,15 @@ impl Adam {
     }
 
     pub fn step(&mut self, lr: f64) {
-        self.step_with(|_| lr)
+        self.step_with(|_| Some(lr))
     }
 
     /// One step with a learning rate per parameter (`lr(name)`), e.g. a discriminator that
-    /// learns at its own fixed rate beside a policy whose rate the KL adapts.
-    pub fn step_with(&mut self, lr: impl Fn(&str) -> f64) {
+    /// learns at its own fixed rate beside a policy whose rate the KL adapts. A parameter
+    /// whose rate is `None` sits this step out entirely — no move, no decay, its moments
+    /// untouched (a zero gradient would still move it by its momentum); the bias correction
+    /// counts the optimizer's steps, so such a parameter's is a little closer to 1.
+    pub fn step_with(&mut self, lr: impl Fn(&str) -> Option<f64>) {
         self.step += 1;
         let (b1, b2) = (self.beta1, self.beta2);
         let bc1 = 1.0 - b1.powi(self.step as i32);
@@ -136,7 +139,9 @@ impl Adam {
                 if !g.defined() {
                     continue;
                 }
-                let lr = lr(name);
+                let Some(lr) = lr(name) else {
+                    continue;
+                };
                 let wd = self.weight_decay[i];
                 let g = if wd > 0.0 && !self.decoupled {
                     &g + &*p * wd
@@ -205,9 +210,17 @@ mod tests {
         assert!((norm - 30.0).abs() < 1e-9, "{norm}");
         assert!((a.grad().double_value(&[0]) - 1.0).abs() < 1e-6);
         assert_eq!(b.grad().double_value(&[0]), 40.0);
-        opt.step_with(|n| if n == "a" { 0.1 } else { 0.01 });
+        opt.step_with(|n| Some(if n == "a" { 0.1 } else { 0.01 }));
         assert!((a.detach().double_value(&[0]) - 0.9).abs() < 1e-6);
         assert!((b.detach().double_value(&[0]) - 0.99).abs() < 1e-6);
+        // A step that `b` sits out: a zero gradient on `a` still moves it (momentum), `b`
+        // stays where it was, weight decay or not.
+        opt.zero_grad();
+        let b_before = b.detach().double_value(&[0]);
+        let a_before = a.detach().double_value(&[0]);
+        opt.step_with(|n| if n == "a" { Some(0.1) } else { None });
+        assert_eq!(b.detach().double_value(&[0]), b_before);
+        assert!(a.detach().double_value(&[0]) < a_before);
     }
 
     #[test]

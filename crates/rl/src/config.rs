@@ -207,6 +207,10 @@ pub struct AmpConfig {
     /// The KL schedule knows nothing of the discriminator, and the clip let D's large
     /// penalty gradients shrink every PPO step.
     pub disc_learning_rate: f64,
+    /// Discriminator steps per PPO update, spread evenly over its `epochs × minibatches`
+    /// minibatch steps (0: one with every minibatch step, the old behaviour). The
+    /// discriminator is most of the update's FLOPs, and it wins with every step it gets.
+    pub disc_steps: usize,
 }
 
 impl Default for AmpConfig {
@@ -227,6 +231,7 @@ impl Default for AmpConfig {
             min_feature_std: 0.0,
             input_noise_std: 0.0,
             disc_learning_rate: 0.0,
+            disc_steps: 0,
         }
     }
 }
@@ -377,6 +382,15 @@ impl ExpertConfig {
             return bad(
                 "amp.disc_learning_rate",
                 "must be in [0, 1) (0: share the PPO learning rate), e.g. 1e-5",
+            );
+        }
+        let minibatch_steps = self.ppo.epochs * self.ppo.minibatches;
+        if a.disc_steps > minibatch_steps {
+            return bad(
+                "amp.disc_steps",
+                &format!(
+                    "must be ≤ ppo.epochs × ppo.minibatches ({minibatch_steps}), the update's minibatch steps (0: all)"
+                ),
             );
         }
         if a.disc_hidden.is_empty() || a.disc_hidden.iter().any(|&h| h <= 0) {

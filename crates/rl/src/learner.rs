@@ -22,6 +22,8 @@ pub struct Learner {
     pub amp_disc_batch: usize,
     /// The discriminator's own learning rate (0: it shares `lr` and the clip).
     pub disc_lr: f64,
+    /// Discriminator steps per update (0: every minibatch step).
+    pub disc_steps: usize,
     pub obs_dim: usize,
     pub critic_dim: usize,
     pub act_dim: usize,
@@ -127,6 +129,7 @@ impl Learner {
             amp_grad_penalty: amp.map_or(0.0, |(a, _)| a.grad_penalty),
             amp_disc_batch: amp.map_or(0, |(a, _)| a.disc_batch),
             disc_lr: amp.map_or(0.0, |(a, _)| a.disc_learning_rate),
+            disc_steps: amp.map_or(0, |(a, _)| a.disc_steps),
             obs_dim,
             critic_dim,
             act_dim,
@@ -199,11 +202,21 @@ impl Learner {
         let mb = n / self.cfg.minibatches;
         let mut stats = UpdateStats::default();
         let mut count = 0.0;
+        let total_steps = self.cfg.epochs * self.cfg.minibatches;
+        let disc_steps = match self.disc_steps {
+            0 => total_steps,
+            k => k.min(total_steps),
+        };
+        let mut disc_count = 0.0;
         let mut order: Vec<usize> = (0..n).collect();
         let mirror_on = self.cfg.symmetry_coef > 0.0 && !st.mirrored_obs.is_empty();
-        for _ in 0..self.cfg.epochs {
+        for epoch in 0..self.cfg.epochs {
             order.shuffle(rng);
             for k in 0..self.cfg.minibatches {
+                // The discriminator steps at `disc_steps` of the update's minibatch steps,
+                // spread evenly (step i when ⌊(i+1)·K/N⌋ passes ⌊i·K/N⌋).
+                let i = epoch * self.cfg.minibatches + k;
+                let with_disc = (i + 1) * disc_steps / total_steps > i * disc_steps / total_steps;
                 let idx = &order[k * mb..(k + 1) * mb];
                 let obs = gather(&st.obs, st.obs_dim, idx);
                 let cobs = gather(&st.critic_obs, st.critic_dim, idx);
@@ -250,9 +263,12 @@ impl Learner {
                         total = total + sym * self.cfg.symmetry_coef;
                     }
                 }
-                if let Some(sample) = amp_batch.as_mut() {
+                let mut disc_stepped = false;
+                if let (Some(sample), true) = (amp_batch.as_mut(), with_disc) {
                     if let Some((l, gp)) = self.discriminator_loss(&mut **sample, mb, &mut stats) {
                         total = total + l + gp * self.amp_grad_penalty;
+                        disc_stepped = true;
+                        disc_count += 1.0;
                     }
                 }
                 self.opt.zero_grad();
@@ -263,8 +279,11 @@ impl Learner {
                 stats.grad_norm += self
                     .opt
                     .clip_grad_norm_of(self.cfg.max_grad_norm, |n| !(own && is_disc(n)));
-                self.opt
-                    .step_with(|n| if own && is_disc(n) { disc_lr } else { ppo_lr });
+                self.opt.step_with(|n| match (is_disc(n), disc_stepped) {
+                    (true, false) => None,
+                    (true, true) if own => Some(disc_lr),
+                    _ => Some(ppo_lr),
+                });
                 stats.surrogate += loss.surrogate;
                 stats.value_loss += loss.value;
                 stats.entropy += loss.entropy;
@@ -276,14 +295,18 @@ impl Learner {
             &mut stats.value_loss,
             &mut stats.entropy,
             &mut stats.kl,
-            &mut stats.disc_loss,
-            &mut stats.grad_penalty,
-            &mut stats.disc_expert_accuracy,
-            &mut stats.disc_policy_accuracy,
             &mut stats.symmetry_loss,
             &mut stats.grad_norm,
         ] {
             *v /= count;
+        }
+        for v in [
+            &mut stats.disc_loss,
+            &mut stats.grad_penalty,
+            &mut stats.disc_expert_accuracy,
+            &mut stats.disc_policy_accuracy,
+        ] {
+            *v /= f64::max(disc_count, 1.0);
         }
         stats.learning_rate = self.lr;
         stats.action_std = self.ac.log_std.exp().mean(Kind::Float).double_value(&[]);

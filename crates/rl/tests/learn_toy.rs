@@ -184,6 +184,16 @@ fn weights(learner: &Learner, prefix: &str) -> Vec<f32> {
 /// weighted `penalty` and its learning rate `disc_lr` (0: shared with PPO): the actor's
 /// weights, and the largest change of any discriminator weight over the update's steps.
 fn after_one_amp_update(disc_lr: f64, penalty: f64) -> (Vec<f32>, f32, usize) {
+    after_one_amp_update_with(disc_lr, penalty, 0)
+}
+
+/// As `after_one_amp_update`, with the discriminator stepping `disc_steps` times (0: at
+/// every minibatch step).
+fn after_one_amp_update_with(
+    disc_lr: f64,
+    penalty: f64,
+    disc_steps: usize,
+) -> (Vec<f32>, f32, usize) {
     use drdp_rl::config::AmpConfig;
     let cfg = PpoConfig {
         num_envs: 32,
@@ -195,6 +205,7 @@ fn after_one_amp_update(disc_lr: f64, penalty: f64) -> (Vec<f32>, f32, usize) {
         disc_hidden: vec![16],
         grad_penalty: penalty,
         disc_learning_rate: disc_lr,
+        disc_steps,
         ..AmpConfig::default()
     };
     let mut learner = Learner::new(2, 2, 2, &cfg, Some((&amp, 4)), 0);
@@ -252,4 +263,21 @@ fn a_separate_discriminator_rate_frees_the_ppo_step_from_the_discriminator() {
         "{own_move}"
     );
     assert!(shared_move > 10.0 * own_move, "{shared_move} vs {own_move}");
+}
+
+#[test]
+fn fewer_discriminator_steps_move_it_less_and_leave_the_actor_alone() {
+    tch::set_num_threads(1);
+    // With its own rate, the actor's update does not depend on how often D steps.
+    let (all, all_move, steps) = after_one_amp_update_with(1e-3, 1.0, 0);
+    let (one, one_move, _) = after_one_amp_update_with(1e-3, 1.0, 1);
+    assert!(steps > 1);
+    assert_eq!(
+        all, one,
+        "the discriminator's step count leaked into the PPO step"
+    );
+    // One Adam step moves a weight by ≲ lr (bias-corrected first step: exactly lr·sign g);
+    // every step of the update moves it further.
+    assert!(one_move > 0.0 && one_move <= 1.0001e-3, "{one_move}");
+    assert!(all_move > 1.5 * one_move, "{all_move} vs {one_move}");
 }
