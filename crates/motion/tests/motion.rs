@@ -407,3 +407,30 @@ fn shipped_reference_clips_match_a_fresh_synthesis() {
         );
     }
 }
+
+#[test]
+fn the_fast_forward_clip_matches_a_fresh_synthesis_from_its_parameters() {
+    // models/motions-fast: `drdp motions synth --params … --kinds walk_forward --suffix _fast`
+    // with the gait parameters written beside it; a forward walk at the evaluation's 1 m/s.
+    let dir = default_clips_dir().join("../motions-fast");
+    let params: GaitParams =
+        toml::from_str(&std::fs::read_to_string(dir.join("gait_params.toml")).unwrap()).unwrap();
+    let shipped = Clip::load(&dir.join("walk_forward_fast.npz")).unwrap();
+    assert_eq!(shipped.name, "walk_forward_fast");
+    let (fresh, _) = reference_clips(&default_assets_dir(), &params, 0, &[ClipKind::Forward])
+        .unwrap()
+        .remove(0);
+    assert_eq!(fresh.name, "walk_forward");
+    let worst = shipped
+        .joint_pos
+        .iter()
+        .zip(&fresh.joint_pos)
+        .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()))
+        .fold(0.0f64, f64::max);
+    assert!(worst < 1e-6, "differs from synthesis by {worst} rad");
+    assert!(
+        (shipped.mean_root_speed() - 1.0).abs() < 0.03,
+        "{}",
+        shipped.mean_root_speed()
+    );
+}
