@@ -384,6 +384,15 @@ mod fuzz {
     }
 }
 
+/// The largest difference of any joint position between two clips (rad).
+fn max_joint_difference(a: &Clip, b: &Clip) -> f64 {
+    a.joint_pos
+        .iter()
+        .zip(&b.joint_pos)
+        .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()))
+        .fold(0.0f64, f64::max)
+}
+
 #[test]
 fn shipped_reference_clips_match_a_fresh_synthesis() {
     let shipped = load_clip_dir(&default_clips_dir())
@@ -394,12 +403,7 @@ fn shipped_reference_clips_match_a_fresh_synthesis() {
             .iter()
             .find(|c| c.name == fresh.name)
             .unwrap_or_else(|| panic!("{} not shipped", fresh.name));
-        let worst = s
-            .joint_pos
-            .iter()
-            .zip(&fresh.joint_pos)
-            .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()))
-            .fold(0.0f64, f64::max);
+        let worst = max_joint_difference(s, &fresh);
         assert!(
             worst < 1e-6,
             "{}: shipped clip differs from synthesis by {worst} rad; regenerate models/motions",
@@ -421,12 +425,7 @@ fn the_fast_forward_clip_matches_a_fresh_synthesis_from_its_parameters() {
         .unwrap()
         .remove(0);
     assert_eq!(fresh.name, "walk_forward");
-    let worst = shipped
-        .joint_pos
-        .iter()
-        .zip(&fresh.joint_pos)
-        .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| (x - y).abs()))
-        .fold(0.0f64, f64::max);
+    let worst = max_joint_difference(&shipped, &fresh);
     assert!(worst < 1e-6, "differs from synthesis by {worst} rad");
     assert!(
         (shipped.mean_root_speed() - 1.0).abs() < 0.03,
