@@ -353,6 +353,10 @@ fn the_quick_expert_config_is_one_command_from_scratch() {
     assert!(c.runner.init_from.is_none(), "no hand stages");
     assert!(c.rank.enabled && c.runner.keep_snapshots);
     assert_eq!(c.rank.targets, ["flat", "randomized"]);
+    // Backward, sideways and turning held commands rank too (run G stood under them).
+    assert!(c.rank.commands.iter().any(|v| v[0] < 0.0));
+    assert!(c.rank.commands.iter().any(|v| v[1] != 0.0));
+    assert!(c.rank.commands.iter().any(|v| v[2] != 0.0));
     assert_ne!(
         c.rank.seed, 0,
         "ranked on a validation seed, not a reported one"
