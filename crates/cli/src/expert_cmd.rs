@@ -114,11 +114,15 @@ pub struct EvalArgs {
 
 #[derive(Args)]
 pub struct FeaturesArgs {
-    /// A run folder (policy/ and config.toml: its clip weights and feature clip).
+    /// A run folder (policy/ and config.toml: its clip weights and feature clip), or one of
+    /// its snapshots (RUN/snapshots/it-NNNNN: the run's config.toml two levels up).
     #[arg(long)]
     checkpoint: PathBuf,
     #[arg(long, default_value = "flat")]
     target: String,
+    /// Hold this command (vx,vy,yaw_rate) for the whole rollout, e.g. 0,0,0.5.
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_command)]
+    command: Option<[f64; 3]>,
     /// Seconds of rollout per env.
     #[arg(long, default_value_t = 10.0)]
     seconds: f64,
@@ -307,14 +311,21 @@ fn eval(a: EvalArgs) -> Result<()> {
 fn features(a: FeaturesArgs) -> Result<()> {
     use drdp_rl::amp_diagnostics as diag;
     let target = Target::parse(&a.target)?;
-    let cfg_file = a.checkpoint.join("config.toml");
+    let own = a.checkpoint.join("config.toml");
+    let cfg_file = match own.is_file() {
+        true => own,
+        false => a.checkpoint.join("../../config.toml"),
+    };
     let cfg = ExpertConfig::from_file(&cfg_file)
         .with_context(|| format!("{} (the run's config)", cfg_file.display()))?;
     let assets = a.episodes.assets.clone().unwrap_or_else(default_assets_dir);
     let lib = drdp_rl::runner::motion_library(&cfg.amp, &assets)?;
     let mut policy = ExpertPolicy::load(&a.checkpoint)
         .with_context(|| format!("loading the expert from {}", a.checkpoint.display()))?;
-    let env = target.config()?;
+    let env = match a.command {
+        Some(c) => command_config(target, c)?,
+        None => target.config()?,
+    };
     let steps = (a.seconds / env.control.policy_dt_s()).round() as usize;
     let e = &a.episodes;
     anyhow::ensure!(
@@ -338,6 +349,18 @@ fn features(a: FeaturesArgs) -> Result<()> {
     let reference2 = diag::reference_transitions(&lib, n, e.seed + 1);
     let stats = diag::compare(&pol, &reference, &norm);
     let floor = diag::compare(&reference2, &reference, &norm);
+    // The run's own discriminator (its checkpoint's): the style reward it pays these
+    // transitions, against what it pays the clips'.
+    let trained = match cfg.amp.enabled {
+        true => {
+            let d = diag::TrainedDiscriminator::load(
+                &a.checkpoint.join("checkpoint"),
+                &cfg.amp.disc_hidden,
+            )?;
+            Some((d.view(&pol, &norm), d.view(&reference, &norm)))
+        }
+        false => None,
+    };
     // Probes: (label, visible features) → held-out accuracy.
     let mut probes: Vec<(String, f64)> = Vec::new();
     if a.probe {
@@ -380,7 +403,8 @@ fn features(a: FeaturesArgs) -> Result<()> {
             .collect();
         println!(
             "{}",
-            serde_json::json!({"pairs": n, "target": target.name(), "action_noise": a.action_noise, "policy_vs_reference": stats, "reference_vs_reference": floor, "probes": probes})
+            serde_json::json!({"pairs": n, "target": target.name(), "command": a.command, "action_noise": a.action_noise, "policy_vs_reference": stats, "reference_vs_reference": floor, "probes": probes,
+                "trained_discriminator": trained.map(|(p, r)| serde_json::json!({"policy": p, "reference": r}))})
         );
         return Ok(());
     }
@@ -411,6 +435,12 @@ fn features(a: FeaturesArgs) -> Result<()> {
             s.frechet,
             f.best_threshold_accuracy,
             f.frechet
+        );
+    }
+    if let Some((p, r)) = trained {
+        println!(
+            "the run's discriminator: policy style reward {:.3} (score {:.2}, judged reference {:.3}); clips {:.3} (score {:.2}, {:.3})",
+            p.style_reward, p.score, p.judged_reference, r.style_reward, r.score, r.judged_reference
         );
     }
     if !probes.is_empty() {

@@ -262,6 +262,77 @@ pub fn compare(policy: &[f32], reference: &[f32], norm: &Normalizer) -> Vec<Grou
         .collect()
 }
 
+/// A run's trained discriminator, loaded from a checkpoint folder's `model.safetensors`
+/// (its `disc.*` tensors): what style reward the run itself gives a set of transitions.
+pub struct TrainedDiscriminator {
+    _vs: tch::nn::VarStore,
+    disc: crate::networks::Discriminator,
+}
+
+/// How a trained discriminator scores a set of (s, s′) pairs.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct DiscriminatorView {
+    /// Mean style reward, max(0, 1 − ¼(d − 1)²): what PPO is paid for these transitions.
+    pub style_reward: f64,
+    /// Mean score d (LSGAN targets: +1 reference, −1 policy).
+    pub score: f64,
+    /// Share with d > 0: judged reference (training's accuracy counts the rest on policy
+    /// samples).
+    pub judged_reference: f64,
+}
+
+impl TrainedDiscriminator {
+    /// Loads the discriminator of `checkpoint` (a `checkpoint/` folder) with `hidden` layers.
+    pub fn load(
+        checkpoint: &Path,
+        hidden: &[i64],
+    ) -> Result<TrainedDiscriminator, crate::checkpoint::CheckpointError> {
+        let file = checkpoint.join("model.safetensors");
+        let tensors = crate::checkpoint::read_tensors(&file)?;
+        let vs = tch::nn::VarStore::new(tch::Device::Cpu);
+        let disc =
+            crate::networks::Discriminator::new(&vs.root(), 2 * AMP_FEATURE_DIM as i64, hidden);
+        let bad = |m: String| crate::checkpoint::err(&file, m);
+        tch::no_grad(|| {
+            for (name, mut p) in vs.variables() {
+                let src = tensors
+                    .iter()
+                    .find(|(n, _)| *n == name)
+                    .map(|(_, t)| t)
+                    .ok_or_else(|| bad(format!("no tensor `{name}` (AMP off in this run?)")))?;
+                if src.size() != p.size() {
+                    return Err(bad(format!(
+                        "tensor `{name}` has shape {:?}, expected {:?} (amp.disc_hidden differs?)",
+                        src.size(),
+                        p.size()
+                    )));
+                }
+                p.copy_(src);
+            }
+            Ok(())
+        })?;
+        Ok(TrainedDiscriminator { _vs: vs, disc })
+    }
+
+    /// Scores raw (s, s′) pairs after normalizing them with `norm` (no instance noise: the
+    /// style reward is computed without it).
+    pub fn view(&self, pairs: &[f32], norm: &Normalizer) -> DiscriminatorView {
+        let mut x = pairs.to_vec();
+        norm.apply(&mut x);
+        let n = x.len() / (2 * AMP_FEATURE_DIM);
+        let d: Vec<f32> = tch::no_grad(|| {
+            let t = Tensor::from_slice(&x).view([n as i64, 2 * AMP_FEATURE_DIM as i64]);
+            Vec::<f32>::try_from(self.disc.forward(&t)).expect("scores")
+        });
+        let mean = |f: &dyn Fn(f32) -> f64| d.iter().map(|&v| f(v)).sum::<f64>() / n.max(1) as f64;
+        DiscriminatorView {
+            style_reward: mean(&|v| crate::amp::style_reward(v) as f64),
+            score: mean(&|v| v as f64),
+            judged_reference: mean(&|v| (v > 0.0) as u8 as f64),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

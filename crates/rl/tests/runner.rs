@@ -370,3 +370,33 @@ fn the_quick_expert_config_is_one_command_from_scratch() {
         0.7
     );
 }
+
+#[test]
+fn a_runs_discriminator_loads_from_its_checkpoint_and_scores_transitions() {
+    use drdp_rl::amp_diagnostics::{reference_transitions, TrainedDiscriminator};
+    let d = dir("trained-disc");
+    let cfg = tiny();
+    let assets = default_assets_dir();
+    let mut r = Runner::new(cfg.clone(), &d, &assets).unwrap();
+    r.run(|_| {}).unwrap();
+    let lib = drdp_rl::runner::motion_library(&cfg.amp, &assets).unwrap();
+    let norm = drdp_rl::runner::amp_feature_normalizer(Some(&lib), &cfg.amp, cfg.ppo.obs_clip);
+    let disc = TrainedDiscriminator::load(&d.join("checkpoint"), &cfg.amp.disc_hidden).unwrap();
+    let clips = reference_transitions(&lib, 200, 1);
+    let v = disc.view(&clips, &norm);
+    assert!((0.0..=1.0).contains(&v.style_reward), "{v:?}");
+    assert!((0.0..=1.0).contains(&v.judged_reference), "{v:?}");
+    // Scores depend on the input: the same pairs shifted far score differently.
+    let shifted: Vec<f32> = clips.iter().map(|x| x + 5.0).collect();
+    assert_ne!(disc.view(&shifted, &norm).score, v.score);
+    // The wrong architecture is a clear error naming the key.
+    let e = TrainedDiscriminator::load(&d.join("checkpoint"), &[32])
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        e.contains("amp.disc_hidden") && e.contains("model.safetensors"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&d).ok();
+}
