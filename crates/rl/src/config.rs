@@ -32,7 +32,25 @@ pub struct ExpertConfig {
 #[serde(deny_unknown_fields)]
 pub struct CurriculumStage {
     pub from_iteration: usize,
+    #[serde(default)]
     pub env: toml::Table,
+    /// PPO settings a stage may change.
+    #[serde(default, skip_serializing_if = "StagePpo::is_empty")]
+    pub ppo: StagePpo,
+}
+
+/// The PPO settings a curriculum stage may change (`ppo.max_noise_std = 0.1`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StagePpo {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_noise_std: Option<f64>,
+}
+
+impl StagePpo {
+    fn is_empty(&self) -> bool {
+        self.max_noise_std.is_none()
+    }
 }
 
 /// Ranking the run's own snapshots when training ends (`drdp expert train`; needs
@@ -108,6 +126,10 @@ pub struct PpoConfig {
     pub desired_kl: f64,
     pub max_grad_norm: f64,
     pub init_noise_std: f64,
+    /// Cap on the exploration noise's standard deviation (0: none); a curriculum stage can
+    /// set it (`ppo.max_noise_std`). The discriminator judges the noisy rollouts, so a large
+    /// σ hides the gait from it.
+    pub max_noise_std: f64,
     /// Hidden sizes of actor and critic (SPEC: [512, 256, 128], ELU).
     pub hidden: Vec<i64>,
     pub clipped_value_loss: bool,
@@ -141,6 +163,7 @@ impl Default for PpoConfig {
             desired_kl: 0.01,
             max_grad_norm: 1.0,
             init_noise_std: 1.0,
+            max_noise_std: 0.0,
             hidden: vec![512, 256, 128],
             clipped_value_loss: true,
             obs_clip: 5.0,
@@ -316,6 +339,17 @@ impl ExpertConfig {
         Ok(env)
     }
 
+    /// The exploration-noise cap in force after checkpoint `iteration` (0: none): the last
+    /// stage at or before it that sets one, else `ppo.max_noise_std`.
+    pub fn max_noise_std_at(&self, iteration: usize) -> f64 {
+        self.curriculum
+            .iter()
+            .filter(|s| s.from_iteration <= iteration)
+            .filter_map(|s| s.ppo.max_noise_std)
+            .last()
+            .unwrap_or(self.ppo.max_noise_std)
+    }
+
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("ExpertConfig serializes")
     }
@@ -355,6 +389,17 @@ impl ExpertConfig {
         }
         if !(p.init_noise_std > 0.0) {
             return bad("ppo.init_noise_std", "must be > 0");
+        }
+        let caps = std::iter::once(("ppo.max_noise_std", p.max_noise_std)).chain(
+            self.curriculum
+                .iter()
+                .filter_map(|c| c.ppo.max_noise_std)
+                .map(|v| ("curriculum.ppo.max_noise_std", v)),
+        );
+        for (key, v) in caps {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(key, "must be ≥ 0 (0: no cap on the exploration noise)");
+            }
         }
         if p.hidden.is_empty() || p.hidden.iter().any(|&h| h <= 0) {
             return bad("ppo.hidden", "needs positive layer sizes");

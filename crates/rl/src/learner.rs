@@ -28,6 +28,9 @@ pub struct Learner {
     pub critic_dim: usize,
     pub act_dim: usize,
     pub amp_dim: usize,
+    /// Upper bound on the exploration noise's standard deviation (0: none); see
+    /// `set_max_noise_std`.
+    max_noise_std: f64,
     /// The action's mirror map (index, sign) for the symmetry loss (`set_action_mirror`).
     action_mirror: Option<(Tensor, Tensor)>,
 }
@@ -119,7 +122,7 @@ impl Learner {
                 0.0
             }
         });
-        Learner {
+        let mut learner = Learner {
             vs,
             ac,
             disc,
@@ -135,7 +138,10 @@ impl Learner {
             act_dim,
             amp_dim: amp.map_or(0, |(_, d)| d),
             action_mirror: None,
-        }
+            max_noise_std: cfg.max_noise_std,
+        };
+        learner.clamp_noise_std();
+        learner
     }
 
     /// Turns on the symmetry loss (with `cfg.symmetry_coef` > 0 and mirrored observations
@@ -166,6 +172,24 @@ impl Learner {
                 means: to_vec(&mean),
             }
         })
+    }
+
+    /// Caps the exploration noise at `max` (0: no cap): the learned log σ is clamped now and
+    /// after every update. The discriminator judges the noisy rollout transitions, so with
+    /// a large σ every policy transition looks alike to it and the style reward hardly
+    /// depends on the gait (issue 16, run H); a cap keeps the jitter below the gait.
+    pub fn set_max_noise_std(&mut self, max: f64) {
+        self.max_noise_std = max;
+        self.clamp_noise_std();
+    }
+
+    fn clamp_noise_std(&mut self) {
+        if self.max_noise_std > 0.0 {
+            let hi = self.max_noise_std.ln();
+            tch::no_grad(|| {
+                let _ = self.ac.log_std.clamp_max_(hi);
+            });
+        }
     }
 
     pub fn mean_actions(&self, obs: &[f32]) -> Vec<f32> {
@@ -309,6 +333,7 @@ impl Learner {
             *v /= f64::max(disc_count, 1.0);
         }
         stats.learning_rate = self.lr;
+        self.clamp_noise_std();
         stats.action_std = self.ac.log_std.exp().mean(Kind::Float).double_value(&[]);
         stats
     }

@@ -236,8 +236,8 @@ fn extra_clips_join_the_reference_set_under_their_names() {
     );
 }
 
-/// `tiny` with a curriculum: from checkpoint 2 on, a strong action-rate penalty and
-/// commands only backward.
+/// `tiny` with a curriculum: from checkpoint 2 on, a strong action-rate penalty, commands
+/// only backward and the exploration noise capped at σ 0.3 (it starts at 1).
 fn with_curriculum() -> ExpertConfig {
     let mut c = tiny();
     c.curriculum = toml::from_str::<ExpertConfig>(
@@ -246,6 +246,7 @@ fn with_curriculum() -> ExpertConfig {
         from_iteration = 2
         env.rewards.action_rate = -2.0
         env.commands.lin_vel_x_mps = [-1.0, -0.9]
+        ppo.max_noise_std = 0.3
         "#,
     )
     .unwrap()
@@ -262,6 +263,10 @@ fn a_curriculum_stage_begins_at_its_checkpoint_and_resumes_exactly() {
     assert_eq!(later.rewards.action_rate, -2.0);
     assert_eq!(later.commands.lin_vel_x_mps.min, -1.0);
     assert_eq!(later.commands.lin_vel_y_mps, cfg.env.commands.lin_vel_y_mps);
+    assert_eq!(
+        (cfg.max_noise_std_at(1), cfg.max_noise_std_at(2)),
+        (0.0, 0.3)
+    );
 
     let a = dir("curriculum-a");
     Runner::new(cfg.clone(), &a, &assets)
@@ -286,6 +291,13 @@ fn a_curriculum_stage_begins_at_its_checkpoint_and_resumes_exactly() {
     };
     // The penalty is 400× stronger in the second stage (−2 against the default −0.005).
     assert!(action_rate(&m[2]) < 20.0 * action_rate(&m[1]), "{m:?}");
+    // The noise cap holds from the stage on, and not before.
+    let std: Vec<f64> = m
+        .iter()
+        .map(|v| v["update"]["action_std"].as_f64().unwrap())
+        .collect();
+    assert!(std[0] > 0.9 && std[1] > 0.9, "{std:?}");
+    assert!(std[2] <= 0.3 + 1e-6 && std[3] <= 0.3 + 1e-6, "{std:?}");
 
     // Killed at the stage's checkpoint and resumed: the same run.
     let b = dir("curriculum-b");
@@ -333,6 +345,8 @@ fn a_bad_curriculum_is_a_clear_error() {
         c.curriculum.push(s);
     });
     assert!(e.contains("in order"), "{e}");
+    let e = err(&|c| c.curriculum[0].ppo.max_noise_std = Some(-0.1));
+    assert!(e.contains("curriculum.ppo.max_noise_std"), "{e}");
     let e = err(&|c| {
         c.rank.enabled = true;
         c.runner.keep_snapshots = false;
