@@ -28,6 +28,8 @@ pub struct ExpertConfig {
 /// order on top of `[env]`. A stage starts at a checkpoint (a multiple of
 /// `runner.checkpoint_every`), where every env restarts anyway, so a resumed run meets the
 /// same settings at the same iteration. `control` and `physics` cannot change mid-run.
+/// A stage may also set the exploration-noise cap (`ppo.max_noise_std`); a stage without
+/// one keeps the cap before it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CurriculumStage {
