@@ -543,6 +543,10 @@ pub struct RewardConfig {
     pub feet_air_time: f64,
     /// The air time a step must last to pay (legged_gym: 0.5 s).
     pub feet_air_time_target_s: f64,
+    /// Pay the air time under a turn-in-place command too (|ω̂| > 0.1 rad/s while
+    /// ‖v̂_xy‖ ≤ 0.1); legged_gym pays it only for a linear command (default false).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub feet_air_time_when_turning: bool,
 }
 
 impl Default for RewardConfig {
@@ -558,6 +562,7 @@ impl Default for RewardConfig {
             action_rate: 0.0,
             feet_air_time: 0.0,
             feet_air_time_target_s: 0.5,
+            feet_air_time_when_turning: false,
         }
     }
 }
@@ -1028,6 +1033,21 @@ mod tests {
         );
         assert_eq!(flat.episode_steps(), 500);
         assert_eq!(rough.randomization.dynamics.friction, Range::new(0.8, 1.2));
+    }
+
+    #[test]
+    fn the_turning_air_time_key_is_written_only_when_on() {
+        // Off (the default), configs written before the key existed read back unchanged.
+        let text = toml::to_string(&SimConfig::default()).unwrap();
+        assert!(!text.contains("feet_air_time_when_turning"), "{text}");
+        let on = SimConfig::from_toml_str(
+            "[rewards]\nfeet_air_time_when_turning = true\n",
+            Path::new("x.toml"),
+        )
+        .unwrap();
+        assert!(on.rewards.feet_air_time_when_turning);
+        let back: SimConfig = toml::from_str(&toml::to_string(&on).unwrap()).unwrap();
+        assert_eq!(back, on);
     }
 
     #[test]

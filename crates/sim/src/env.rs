@@ -408,7 +408,8 @@ impl H1Env {
                 first,
                 self.feet_air_time,
                 self.shared.cfg.rewards.feet_air_time_target_s,
-                [self.command[0], self.command[1]],
+                self.command,
+                self.shared.cfg.rewards.feet_air_time_when_turning,
             );
             for f in 0..2 {
                 if contact[f] {

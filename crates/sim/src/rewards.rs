@@ -122,14 +122,19 @@ pub fn squared_norm(v: &[f64]) -> f64 {
 
 /// legged_gym's feet-air-time term: at each foot's first ground contact after a swing,
 /// (air time − target); nothing while the command asks to stand (‖v̂_xy‖ ≤ 0.1). Rewards
-/// steps of at least `target_s` and stops shuffling.
+/// steps of at least `target_s` and stops shuffling. With `when_turning`, a turn in place
+/// (|ω̂| > 0.1) pays too: legged_gym's rule leaves a policy told to turn on the spot nothing
+/// for stepping, and standing still is then its cheapest answer.
 pub fn feet_air_time(
     first_contact: [bool; 2],
     air_time_s: [f64; 2],
     target_s: f64,
-    cmd_xy: [f64; 2],
+    command: [f64; 3],
+    when_turning: bool,
 ) -> f64 {
-    if cmd_xy[0].hypot(cmd_xy[1]) <= 0.1 {
+    let walking = command[0].hypot(command[1]) > 0.1;
+    let turning = when_turning && command[2].abs() > 0.1;
+    if !(walking || turning) {
         return 0.0;
     }
     (0..2)
@@ -152,14 +157,29 @@ mod tests {
 
     #[test]
     fn air_time_pays_only_at_touchdown_while_walking() {
+        let walk = [1.0, 0.0, 0.0];
         assert_eq!(
-            feet_air_time([false, false], [0.6, 0.6], 0.4, [1.0, 0.0]),
+            feet_air_time([false, false], [0.6, 0.6], 0.4, walk, false),
             0.0
         );
-        assert!((feet_air_time([true, false], [0.6, 0.9], 0.4, [1.0, 0.0]) - 0.2).abs() < 1e-12);
-        assert!((feet_air_time([true, true], [0.1, 0.5], 0.4, [0.0, 0.5]) + 0.2).abs() < 1e-12);
+        assert!((feet_air_time([true, false], [0.6, 0.9], 0.4, walk, false) - 0.2).abs() < 1e-12);
+        let side = [0.0, 0.5, 0.0];
+        assert!((feet_air_time([true, true], [0.1, 0.5], 0.4, side, false) + 0.2).abs() < 1e-12);
+        let stand = [0.05, 0.0, 0.0];
         assert_eq!(
-            feet_air_time([true, true], [0.9, 0.9], 0.4, [0.05, 0.0]),
+            feet_air_time([true, true], [0.9, 0.9], 0.4, stand, true),
+            0.0
+        );
+        // A turn in place pays only with `when_turning`.
+        let turn = [0.0, 0.0, 0.5];
+        assert_eq!(
+            feet_air_time([true, false], [0.9, 0.1], 0.4, turn, false),
+            0.0
+        );
+        assert!((feet_air_time([true, false], [0.9, 0.1], 0.4, turn, true) - 0.5).abs() < 1e-12);
+        let slow_turn = [0.0, 0.0, 0.05];
+        assert_eq!(
+            feet_air_time([true, false], [0.9, 0.1], 0.4, slow_turn, true),
             0.0
         );
     }
