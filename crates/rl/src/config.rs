@@ -132,6 +132,10 @@ pub struct PpoConfig {
     /// set it (`ppo.max_noise_std`). The discriminator judges the noisy rollouts, so a large
     /// σ hides the gait from it.
     pub max_noise_std: f64,
+    /// ρ of AR(1) exploration noise in time (0: white noise, rsl_rl's; < 1): each action
+    /// dimension's unit noise is ρ·previous + √(1 − ρ²)·fresh, so the noise is still
+    /// N(0, σ²) at each step but no longer a step-to-step jitter the discriminator can see.
+    pub noise_correlation: f64,
     /// Hidden sizes of actor and critic (SPEC: [512, 256, 128], ELU).
     pub hidden: Vec<i64>,
     pub clipped_value_loss: bool,
@@ -166,6 +170,7 @@ impl Default for PpoConfig {
             max_grad_norm: 1.0,
             init_noise_std: 1.0,
             max_noise_std: 0.0,
+            noise_correlation: 0.0,
             hidden: vec![512, 256, 128],
             clipped_value_loss: true,
             obs_clip: 5.0,
@@ -391,6 +396,12 @@ impl ExpertConfig {
         }
         if !(p.init_noise_std > 0.0) {
             return bad("ppo.init_noise_std", "must be > 0");
+        }
+        if !(0.0..1.0).contains(&p.noise_correlation) {
+            return bad(
+                "ppo.noise_correlation",
+                "must lie in [0, 1) (0: white noise)",
+            );
         }
         let caps = std::iter::once(("ppo.max_noise_std", p.max_noise_std)).chain(
             self.curriculum

@@ -2,6 +2,7 @@
 //!
 //! - `networks`: actor, critic, discriminator (PyTorch-style parameter names).
 //! - `ppo`, `amp`, `gae`, `reward`: the maths, as pure functions with hand-checked tests.
+//! - `exploration`: PPO's action noise (white, or AR(1) in time).
 //! - `normalizer`: observation statistics with savable state (the optimizer is `drdp_nn::Adam`).
 //! - `config`, `runner`, `checkpoint`, `policy`: the training loop, its files, and the
 //!   trained actor as a `BatchPolicy`.
@@ -9,6 +10,7 @@ pub mod amp;
 pub mod amp_diagnostics;
 pub mod checkpoint;
 pub mod config;
+pub mod exploration;
 pub mod gae;
 pub mod learner;
 pub mod networks;

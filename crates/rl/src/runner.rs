@@ -94,6 +94,8 @@ pub struct Runner {
     library: Option<Arc<MotionLibrary>>,
     replay: Option<ReplayBuffer>,
     rng: ChaCha8Rng,
+    /// PPO's exploration noise (white, or AR(1) in time: `ppo.noise_correlation`).
+    noise: crate::exploration::ExplorationNoise,
     storage: RolloutStorage,
     pub iteration: usize,
     pub env_steps: u64,
@@ -230,6 +232,11 @@ impl Runner {
             obs_norm: Normalizer::new(OBS_DIM, clip),
             critic_norm: Normalizer::new(PRIVILEGED_DIM, clip),
             rng: ChaCha8Rng::seed_from_u64(stream_seed(cfg.seed, stream::EXPERT_RUNNER, 1)),
+            noise: crate::exploration::ExplorationNoise::new(
+                n,
+                ACTION_DIM,
+                cfg.ppo.noise_correlation,
+            ),
             out: out.to_path_buf(),
             venv,
             learner,
@@ -358,6 +365,7 @@ impl Runner {
         self.ep_return.iter_mut().for_each(|v| *v = 0.0);
         self.ep_len.iter_mut().for_each(|v| *v = 0);
         self.recent.clear();
+        self.noise.restart();
         Ok(())
     }
 
@@ -444,9 +452,7 @@ impl Runner {
         for _ in 0..self.cfg.ppo.steps_per_env {
             let obs = Self::normalized(&mut self.obs_norm, &self.venv.obs, true);
             let cobs = Self::normalized(&mut self.critic_norm, &self.venv.privileged, true);
-            let noise: Vec<f32> = (0..n * ACTION_DIM)
-                .map(|_| StandardNormal.sample(&mut self.rng))
-                .collect();
+            let noise = self.noise.next(&mut self.rng);
             let out = self.learner.act(&obs, &cobs, &noise);
             if let Some(m) = &self.obs_mirror {
                 let mut mirrored = m.apply(&self.venv.obs);
@@ -473,6 +479,9 @@ impl Runner {
                 let (reward, done, timeout) = self.account_step(e, style[e], &mix, &mut sums);
                 rewards[e] = reward;
                 dones[e] = done as u8;
+                if done {
+                    self.noise.new_episode(e);
+                }
                 if timeout {
                     timeouts.push(e);
                 }

@@ -237,9 +237,12 @@ fn extra_clips_join_the_reference_set_under_their_names() {
 }
 
 /// `tiny` with a curriculum: from checkpoint 2 on, a strong action-rate penalty, commands
-/// only backward and the exploration noise capped at σ 0.3 (it starts at 1).
+/// only backward and the exploration noise capped at σ 0.3 (it starts at 1); the noise is
+/// correlated in time.
 fn with_curriculum() -> ExpertConfig {
     let mut c = tiny();
+    // AR(1) exploration noise: restarted with the envs, so the resume below stays exact.
+    c.ppo.noise_correlation = 0.9;
     c.curriculum = toml::from_str::<ExpertConfig>(
         r#"
         [[curriculum]]
@@ -347,6 +350,8 @@ fn a_bad_curriculum_is_a_clear_error() {
     assert!(e.contains("in order"), "{e}");
     let e = err(&|c| c.curriculum[0].ppo.max_noise_std = Some(-0.1));
     assert!(e.contains("curriculum.ppo.max_noise_std"), "{e}");
+    let e = err(&|c| c.ppo.noise_correlation = 1.0);
+    assert!(e.contains("ppo.noise_correlation"), "{e}");
     let e = err(&|c| {
         c.rank.enabled = true;
         c.runner.keep_snapshots = false;

@@ -1,0 +1,115 @@
+//! PPO's exploration noise, per env and action dimension: white (rsl_rl's), or AR(1) in time,
+//! n_t = ρ·n_{t−1} + √(1 − ρ²)·ε_t. Either way the unit noise is N(0, 1) at every step, so
+//! the policy's per-step Gaussian likelihood (and PPO's ratio) is unchanged; with ρ > 0 it is
+//! smooth from step to step instead of a 50 Hz jitter on the PD targets — a jitter no
+//! reference clip has, and one the AMP discriminator sees in every (s, s′) transition
+//! (BENCHMARKS.md, "What the runs' own discriminators pay").
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+pub struct ExplorationNoise {
+    rho: f32,
+    dim: usize,
+    /// The last step's noise, `[envs][dim]`.
+    state: Vec<f32>,
+    /// Envs whose next noise is drawn afresh (a new episode, or every env after a restart).
+    fresh: Vec<bool>,
+}
+
+impl ExplorationNoise {
+    pub fn new(envs: usize, dim: usize, rho: f64) -> ExplorationNoise {
+        assert!(
+            (0.0..1.0).contains(&rho),
+            "noise correlation {rho} outside [0, 1)"
+        );
+        ExplorationNoise {
+            rho: rho as f32,
+            dim,
+            state: vec![0.0; envs * dim],
+            fresh: vec![true; envs],
+        }
+    }
+
+    /// The next step's unit noise of every env, `[envs][dim]`. Draws envs·dim standard
+    /// normals from `rng` whatever ρ, so ρ = 0 is the white noise bit for bit.
+    pub fn next(&mut self, rng: &mut impl Rng) -> Vec<f32> {
+        let eps: Vec<f32> = (0..self.state.len())
+            .map(|_| StandardNormal.sample(rng))
+            .collect();
+        if self.rho == 0.0 {
+            return eps;
+        }
+        let keep = (1.0 - self.rho * self.rho).sqrt();
+        for ((prev, e), fresh) in self
+            .state
+            .chunks_mut(self.dim)
+            .zip(eps.chunks(self.dim))
+            .zip(self.fresh.iter_mut())
+        {
+            for (p, &e) in prev.iter_mut().zip(e) {
+                *p = if *fresh { e } else { self.rho * *p + keep * e };
+            }
+            *fresh = false;
+        }
+        self.state.clone()
+    }
+
+    /// Env `e` begins a new episode: its next noise is independent of the last.
+    pub fn new_episode(&mut self, e: usize) {
+        self.fresh[e] = true;
+    }
+
+    /// Every env restarts (at a checkpoint, and so on resume: a resumed run is exact).
+    pub fn restart(&mut self) {
+        self.fresh.iter_mut().for_each(|f| *f = true);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// Variance and lag-1 autocorrelation of one env's noise over `steps` steps.
+    fn moments(rho: f64, steps: usize) -> (f64, f64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut n = ExplorationNoise::new(2, 3, rho);
+        let xs: Vec<f64> = (0..steps).map(|_| n.next(&mut rng)[4] as f64).collect();
+        let var = xs.iter().map(|x| x * x).sum::<f64>() / steps as f64;
+        let lag1 = xs.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / (steps - 1) as f64;
+        (var, lag1 / var)
+    }
+
+    #[test]
+    fn unit_variance_and_the_asked_correlation() {
+        let (var, corr) = moments(0.9, 200_000);
+        assert!((var - 1.0).abs() < 0.05, "variance {var}");
+        assert!((corr - 0.9).abs() < 0.01, "lag-1 correlation {corr}");
+        let (var, corr) = moments(0.0, 200_000);
+        assert!(
+            (var - 1.0).abs() < 0.02 && corr.abs() < 0.01,
+            "{var} {corr}"
+        );
+    }
+
+    #[test]
+    fn white_noise_is_the_plain_draws_and_a_new_episode_forgets() {
+        let mut a = ChaCha8Rng::seed_from_u64(5);
+        let mut b = a.clone();
+        let plain: Vec<f32> = (0..6).map(|_| StandardNormal.sample(&mut b)).collect();
+        assert_eq!(ExplorationNoise::new(2, 3, 0.0).next(&mut a), plain);
+
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut n = ExplorationNoise::new(2, 3, 0.9);
+        let first = n.next(&mut rng);
+        let mut peek = rng.clone();
+        let eps: Vec<f32> = (0..6).map(|_| StandardNormal.sample(&mut peek)).collect();
+        n.new_episode(1);
+        let second = n.next(&mut rng);
+        // Env 0 carries its noise on; env 1 starts afresh.
+        let keep = (1.0f32 - 0.81).sqrt();
+        assert!((second[0] - (0.9 * first[0] + keep * eps[0])).abs() < 1e-6);
+        assert_eq!(&second[3..], &eps[3..]);
+    }
+}
