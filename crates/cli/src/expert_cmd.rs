@@ -130,6 +130,9 @@ pub struct FeaturesArgs {
     /// run's action std is in metrics.jsonl: `update.action_std`); 0: the policy's mean.
     #[arg(long, default_value_t = 0.0)]
     action_noise: f32,
+    /// ρ of that noise in time (AR(1), as `ppo.noise_correlation`); 0: white.
+    #[arg(long, default_value_t = 0.0)]
+    noise_correlation: f64,
     /// Also train fresh discriminators (the run's architecture and gradient penalty) on these
     /// pairs — on every feature, on each group alone, on all but each group — and report
     /// their held-out accuracy: which features let it separate policy from reference.
@@ -332,6 +335,10 @@ fn features(a: FeaturesArgs) -> Result<()> {
         a.action_noise >= 0.0 && a.action_noise.is_finite(),
         "--action-noise must be ≥ 0"
     );
+    anyhow::ensure!(
+        (0.0..1.0).contains(&a.noise_correlation),
+        "--noise-correlation must lie in [0, 1)"
+    );
     let pol = diag::policy_transitions(
         &mut policy,
         env,
@@ -340,6 +347,7 @@ fn features(a: FeaturesArgs) -> Result<()> {
         e.seed,
         e.threads,
         a.action_noise,
+        a.noise_correlation,
         &assets,
     )?;
     let n = pol.len() / (2 * drdp_motion::AMP_FEATURE_DIM);

@@ -35,7 +35,8 @@ pub struct GroupStat {
 
 /// (s, s′) AMP-feature pairs of `policy` acting in `steps` policy steps of `envs` envs on
 /// `cfg`; pairs that straddle a reset are dropped. `action_noise`: N(0, σ²) added to every
-/// action, as PPO's exploration adds it during training rollouts (0: the policy's mean).
+/// action, as PPO's exploration adds it during training rollouts (0: the policy's mean),
+/// white or AR(1) in time with `noise_correlation` ρ (`ppo.noise_correlation`).
 #[allow(clippy::too_many_arguments)]
 pub fn policy_transitions(
     policy: &mut dyn BatchPolicy,
@@ -45,11 +46,12 @@ pub fn policy_transitions(
     seed: u64,
     threads: usize,
     action_noise: f32,
+    noise_correlation: f64,
     assets: &Path,
 ) -> Result<Vec<f32>, drdp_sim::SimError> {
     use rand::SeedableRng;
-    use rand_distr::{Distribution, StandardNormal};
     let mut noise_rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0xAC71_0A5E);
+    let mut noise = crate::exploration::ExplorationNoise::new(envs, ACTION_DIM, noise_correlation);
     let shared: Arc<EnvShared> = EnvShared::new(cfg, assets)?;
     let layout = shared.layout.clone();
     let mut venv = drdp_sim::VecEnv::new(shared, envs, seed, threads)?;
@@ -65,8 +67,7 @@ pub fn policy_transitions(
         before.copy_from_slice(&venv.features);
         policy.act(&venv.obs, &venv.privileged, &mut actions);
         if action_noise > 0.0 {
-            for a in actions.iter_mut() {
-                let z: f32 = StandardNormal.sample(&mut noise_rng);
+            for (a, z) in actions.iter_mut().zip(noise.next(&mut noise_rng)) {
                 *a += action_noise * z;
             }
         }
@@ -75,6 +76,7 @@ pub fn policy_transitions(
             let ended = venv.terminated[e] == 1 || venv.timed_out[e] == 1;
             if ended {
                 policy.reset_env(e);
+                noise.new_episode(e);
                 continue;
             }
             let f = e * AMP_FEATURE_DIM..(e + 1) * AMP_FEATURE_DIM;
