@@ -428,34 +428,21 @@ impl Trainer {
         let sp = dir.join(STATE_FILE);
         let tensors = Tensor::read_safetensors(&sp)
             .map_err(|x| e(&sp, format!("unreadable training state: {x}")))?;
-        let map: std::collections::HashMap<String, Tensor> = tensors.into_iter().collect();
-        let get = |k: &str| -> Result<&Tensor, ResumeError> {
-            map.get(k)
-                .ok_or_else(|| e(&sp, format!("tensor `{k}` is missing")))
-        };
         let mut vars = self.vs.variables();
-        tch::no_grad(|| -> Result<(), ResumeError> {
-            for (n, v) in vars.iter_mut() {
-                let src = get(&format!("model.{n}"))?;
-                if src.size() != v.size() {
-                    return Err(e(
-                        &sp,
-                        format!(
-                            "tensor `model.{n}` has shape {:?}, expected {:?}",
-                            src.size(),
-                            v.size()
-                        ),
-                    ));
-                }
-                v.copy_(src);
-            }
-            for (n, s) in self.ema.shadow.iter_mut() {
-                s.copy_(get(&format!("ema.{n}"))?);
-            }
-            Ok(())
-        })?;
+        let model = vars.iter_mut().map(|(n, v)| (format!("model.{n}"), v));
+        let ema = self
+            .ema
+            .shadow
+            .iter_mut()
+            .map(|(n, s)| (format!("ema.{n}"), s));
+        drdp_nn::weights::copy_named(&tensors, model.chain(ema), "different model sizes?")
+            .map_err(|m| e(&sp, m))?;
         self.opt
-            .load_moments(|k| map.get(k).map(|t| t.shallow_clone()))
+            .load_moments(|k| {
+                drdp_nn::weights::find(&tensors, k)
+                    .ok()
+                    .map(|t| t.shallow_clone())
+            })
             .map_err(|m| e(&sp, m))?;
         self.opt.step = meta.adam_step;
         self.step = meta.step;

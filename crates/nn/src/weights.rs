@@ -1,5 +1,6 @@
 //! Loading a safetensors file into a VarStore by name, with the checks a user needs when a file
 //! does not match the network (missing tensor, wrong shape).
+use std::borrow::BorrowMut;
 use std::path::Path;
 use tch::{nn, Tensor};
 
@@ -8,19 +9,43 @@ use tch::{nn, Tensor};
 pub fn load_into(vs: &nn::VarStore, file: &Path) -> Result<(), String> {
     let tensors = Tensor::read_safetensors(file)
         .map_err(|e| format!("not a readable safetensors file: {e}"))?;
-    for (name, mut var) in vs.variables() {
-        let src = tensors
-            .iter()
-            .find(|(n, _)| *n == name)
-            .ok_or_else(|| format!("missing tensor `{name}`"))?;
-        if src.1.size() != var.size() {
-            return Err(format!(
-                "tensor `{name}` has shape {:?}, expected {:?} (different network sizes?)",
-                src.1.size(),
-                var.size()
-            ));
+    copy_named(&tensors, vs.variables(), "different network sizes?")
+}
+
+/// The tensor called `name` among a file's `tensors`.
+pub fn find<'a>(tensors: &'a [(String, Tensor)], name: &str) -> Result<&'a Tensor, String> {
+    tensors
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, t)| t)
+        .ok_or_else(|| format!("missing tensor `{name}`"))
+}
+
+/// Copies `tensors` into the variables of the same names, each checked to be there with the
+/// variable's shape; `shape_hint` says what a mismatch most likely means.
+pub fn copy_named<N, T>(
+    tensors: &[(String, Tensor)],
+    vars: impl IntoIterator<Item = (N, T)>,
+    shape_hint: &str,
+) -> Result<(), String>
+where
+    N: AsRef<str>,
+    T: BorrowMut<Tensor>,
+{
+    tch::no_grad(|| {
+        for (name, mut var) in vars {
+            let name = name.as_ref();
+            let src = find(tensors, name)?;
+            let dst: &mut Tensor = var.borrow_mut();
+            if src.size() != dst.size() {
+                return Err(format!(
+                    "tensor `{name}` has shape {:?}, expected {:?} ({shape_hint})",
+                    src.size(),
+                    dst.size()
+                ));
+            }
+            dst.copy_(src);
         }
-        tch::no_grad(|| var.copy_(&src.1));
-    }
-    Ok(())
+        Ok(())
+    })
 }

@@ -294,25 +294,14 @@ impl TrainedDiscriminator {
         let vs = tch::nn::VarStore::new(tch::Device::Cpu);
         let disc =
             crate::networks::Discriminator::new(&vs.root(), 2 * AMP_FEATURE_DIM as i64, hidden);
-        let bad = |m: String| crate::checkpoint::err(&file, m);
-        tch::no_grad(|| {
-            for (name, mut p) in vs.variables() {
-                let src = tensors
-                    .iter()
-                    .find(|(n, _)| *n == name)
-                    .map(|(_, t)| t)
-                    .ok_or_else(|| bad(format!("no tensor `{name}` (AMP off in this run?)")))?;
-                if src.size() != p.size() {
-                    return Err(bad(format!(
-                        "tensor `{name}` has shape {:?}, expected {:?} (amp.disc_hidden differs?)",
-                        src.size(),
-                        p.size()
-                    )));
-                }
-                p.copy_(src);
-            }
-            Ok(())
-        })?;
+        if !tensors.iter().any(|(n, _)| n.starts_with("disc")) {
+            return Err(crate::checkpoint::err(
+                &file,
+                "no discriminator tensors (AMP off in this run?)",
+            ));
+        }
+        drdp_nn::weights::copy_named(&tensors, vs.variables(), "amp.disc_hidden differs?")
+            .map_err(|m| crate::checkpoint::err(&file, m))?;
         Ok(TrainedDiscriminator { _vs: vs, disc })
     }
 

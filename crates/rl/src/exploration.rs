@@ -31,27 +31,23 @@ impl ExplorationNoise {
     }
 
     /// The next step's unit noise of every env, `[envs][dim]`. Draws envs·dim standard
-    /// normals from `rng` whatever ρ, so ρ = 0 is the white noise bit for bit.
-    pub fn next(&mut self, rng: &mut impl Rng) -> Vec<f32> {
-        let eps: Vec<f32> = (0..self.state.len())
-            .map(|_| StandardNormal.sample(rng))
-            .collect();
-        if self.rho == 0.0 {
-            return eps;
-        }
-        let keep = (1.0 - self.rho * self.rho).sqrt();
-        for ((prev, e), fresh) in self
-            .state
-            .chunks_mut(self.dim)
-            .zip(eps.chunks(self.dim))
-            .zip(self.fresh.iter_mut())
-        {
-            for (p, &e) in prev.iter_mut().zip(e) {
-                *p = if *fresh { e } else { self.rho * *p + keep * e };
+    /// normals from `rng` whatever ρ, in the same order, so ρ = 0 is the white noise bit for
+    /// bit; written in place (this runs at every rollout step).
+    pub fn next(&mut self, rng: &mut impl Rng) -> &[f32] {
+        let rho = self.rho;
+        let keep = (1.0 - rho * rho).sqrt();
+        for (prev, fresh) in self.state.chunks_mut(self.dim).zip(self.fresh.iter_mut()) {
+            for p in prev.iter_mut() {
+                let e: f32 = StandardNormal.sample(rng);
+                *p = if *fresh || rho == 0.0 {
+                    e
+                } else {
+                    rho * *p + keep * e
+                };
             }
             *fresh = false;
         }
-        self.state.clone()
+        &self.state
     }
 
     /// Env `e` begins a new episode: its next noise is independent of the last.
@@ -98,15 +94,15 @@ mod tests {
         let mut a = ChaCha8Rng::seed_from_u64(5);
         let mut b = a.clone();
         let plain: Vec<f32> = (0..6).map(|_| StandardNormal.sample(&mut b)).collect();
-        assert_eq!(ExplorationNoise::new(2, 3, 0.0).next(&mut a), plain);
+        assert_eq!(ExplorationNoise::new(2, 3, 0.0).next(&mut a), &plain[..]);
 
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let mut n = ExplorationNoise::new(2, 3, 0.9);
-        let first = n.next(&mut rng);
+        let first = n.next(&mut rng).to_vec();
         let mut peek = rng.clone();
         let eps: Vec<f32> = (0..6).map(|_| StandardNormal.sample(&mut peek)).collect();
         n.new_episode(1);
-        let second = n.next(&mut rng);
+        let second = n.next(&mut rng).to_vec();
         // Env 0 carries its noise on; env 1 starts afresh.
         let keep = (1.0f32 - 0.81).sqrt();
         assert!((second[0] - (0.9 * first[0] + keep * eps[0])).abs() < 1e-6);

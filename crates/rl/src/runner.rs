@@ -314,27 +314,20 @@ impl Runner {
         let st: RunState = read_json(&ck.join("state.json"))?;
         let file = ck.join("model.safetensors");
         let tensors = read_tensors(&file)?;
-        let find = |name: &str| {
-            tensors
-                .iter()
-                .find(|(n, _)| n == name)
-                .map(|(_, t)| t)
-                .ok_or_else(|| err(&file, format!("missing tensor `{name}`")))
-        };
         let opt = &mut self.learner.opt;
-        tch::no_grad(|| -> Result<(), CheckpointError> {
-            for (name, p) in opt.params.iter_mut() {
-                let src = find(name)?;
-                if src.size() != p.size() {
-                    return Err(err(&file, format!("tensor `{name}` has shape {:?}, expected {:?} (different network sizes?)", src.size(), p.size())));
-                }
-                p.copy_(src);
-            }
-            Ok(())
-        })?;
+        drdp_nn::weights::copy_named(
+            &tensors,
+            opt.params.iter_mut().map(|(n, t)| (n.as_str(), t)),
+            "different network sizes?",
+        )
+        .map_err(|m| err(&file, m))?;
         if with_optimizer {
-            opt.load_moments(|k| find(k).ok().map(|t| t.shallow_clone()))
-                .map_err(|m| err(&file, m))?;
+            opt.load_moments(|k| {
+                drdp_nn::weights::find(&tensors, k)
+                    .ok()
+                    .map(|t| t.shallow_clone())
+            })
+            .map_err(|m| err(&file, m))?;
         }
         self.obs_norm = (&st.obs_norm).into();
         self.critic_norm = (&st.critic_norm).into();
@@ -453,7 +446,7 @@ impl Runner {
             let obs = Self::normalized(&mut self.obs_norm, &self.venv.obs, true);
             let cobs = Self::normalized(&mut self.critic_norm, &self.venv.privileged, true);
             let noise = self.noise.next(&mut self.rng);
-            let out = self.learner.act(&obs, &cobs, &noise);
+            let out = self.learner.act(&obs, &cobs, noise);
             if let Some(m) = &self.obs_mirror {
                 let mut mirrored = m.apply(&self.venv.obs);
                 self.obs_norm.apply(&mut mirrored);

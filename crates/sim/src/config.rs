@@ -435,6 +435,17 @@ pub struct CommandConfig {
     /// `rel_standing_envs`). SPEC §2: 0 (purely uniform, so a command of exactly zero never
     /// occurs and a policy may never learn to stand still).
     pub standing_fraction: f64,
+    /// Probability that each component of a (non-standing) resampled command is set to zero,
+    /// independently of the others: the pure commands — straight, sideways, turning in
+    /// place — then occur often instead of almost never (a uniform draw from the box is
+    /// nearly always a forward walk with a little drift and turn). Default 0 (SPEC §2:
+    /// uniform); not written when 0, so older configs read back unchanged.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub axis_zero_fraction: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl Default for CommandConfig {
@@ -445,6 +456,7 @@ impl Default for CommandConfig {
             ang_vel_yaw_radps: Range::new(-1.57, 1.57),
             resample_interval_s: 10.0,
             standing_fraction: 0.0,
+            axis_zero_fraction: 0.0,
         }
     }
 }
@@ -458,6 +470,12 @@ impl CommandConfig {
         if !(0.0..=1.0).contains(&self.standing_fraction) {
             return Err(config_err(
                 "commands.standing_fraction",
+                "must lie in [0, 1]",
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.axis_zero_fraction) {
+            return Err(config_err(
+                "commands.axis_zero_fraction",
                 "must lie in [0, 1]",
             ));
         }
@@ -1033,6 +1051,27 @@ mod tests {
         );
         assert_eq!(flat.episode_steps(), 500);
         assert_eq!(rough.randomization.dynamics.friction, Range::new(0.8, 1.2));
+    }
+
+    #[test]
+    fn the_axis_zero_fraction_is_checked_and_written_only_when_on() {
+        let text = toml::to_string(&SimConfig::default()).unwrap();
+        assert!(!text.contains("axis_zero_fraction"), "{text}");
+        let on = SimConfig::from_toml_str(
+            "[commands]\naxis_zero_fraction = 0.3\n",
+            Path::new("x.toml"),
+        )
+        .unwrap();
+        assert_eq!(on.commands.axis_zero_fraction, 0.3);
+        let back: SimConfig = toml::from_str(&toml::to_string(&on).unwrap()).unwrap();
+        assert_eq!(back, on);
+        let err = SimConfig::from_toml_str(
+            "[commands]\naxis_zero_fraction = 1.5\n",
+            Path::new("x.toml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("commands.axis_zero_fraction"), "{err}");
     }
 
     #[test]

@@ -345,6 +345,14 @@ impl H1Env {
             draw(&c.lin_vel_y_mps),
             draw(&c.ang_vel_yaw_radps),
         ];
+        // Drawn only when on (the random streams of other configs stay as they were).
+        if c.axis_zero_fraction > 0.0 {
+            for v in &mut self.command {
+                if self.rng.random_bool(c.axis_zero_fraction) {
+                    *v = 0.0;
+                }
+            }
+        }
     }
 
     /// Overrides the velocity command (base frame: vx, vy m/s; yaw rate rad/s) until the

@@ -481,6 +481,31 @@ fn standing_fraction_sets_that_share_of_commands_to_zero() {
     assert_ne!(plain.command(), [0.0; 3]);
 }
 
+#[test]
+fn axis_zero_fraction_zeroes_each_command_component_independently() {
+    let mut cfg = config(&[]);
+    cfg.commands.axis_zero_fraction = 0.5;
+    let mut env = H1Env::new(shared(cfg), 0, 0);
+    let n = 800;
+    let mut zero = [0usize; 3];
+    let mut pure_turn = 0;
+    for _ in 0..n {
+        env.reset();
+        let c = env.command();
+        for (k, v) in c.iter().enumerate() {
+            zero[k] += (*v == 0.0) as usize;
+        }
+        pure_turn += (c[0] == 0.0 && c[1] == 0.0 && c[2] != 0.0) as usize;
+    }
+    for (k, z) in zero.iter().enumerate() {
+        let share = *z as f64 / n as f64;
+        assert!((share - 0.5).abs() < 0.06, "axis {k}: zero share {share}");
+    }
+    // Independent: a turn in place (vx = vy = 0, ω ≠ 0) comes up about 1/8 of the time.
+    let share = pure_turn as f64 / n as f64;
+    assert!((share - 0.125).abs() < 0.04, "turn-in-place share {share}");
+}
+
 /// Bodies whose geoms touched the terrain during 4 s of a limp robot (no torque: it
 /// collapses onto the rough ground), and the pelvis height at every physics step.
 fn collapse_on_terrain(contacts: config::TerrainContacts) -> (Vec<String>, Vec<f64>) {
