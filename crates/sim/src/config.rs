@@ -366,6 +366,51 @@ pub struct PhysicsConfig {
     pub native_ccd: bool,
     /// Iterations of the convex collision solver (0: MuJoCo's default, 35).
     pub ccd_iterations: u32,
+    /// MuJoCo's constraint solver (its default: Newton). Not written when the default, as
+    /// are the two keys below, so configs from before they existed read back unchanged.
+    #[serde(skip_serializing_if = "Solver::is_default")]
+    pub solver: Solver,
+    /// The friction cone (MuJoCo's default: pyramidal).
+    #[serde(skip_serializing_if = "Cone::is_default")]
+    pub cone: Cone,
+    /// The solver stops when the cost improves by less than this (MuJoCo's default 1e-8).
+    #[serde(skip_serializing_if = "is_default_tolerance")]
+    pub solver_tolerance: f64,
+}
+
+const MUJOCO_TOLERANCE: f64 = 1e-8;
+
+fn is_default_tolerance(x: &f64) -> bool {
+    *x == MUJOCO_TOLERANCE
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Solver {
+    #[default]
+    Newton,
+    Cg,
+    Pgs,
+}
+
+impl Solver {
+    fn is_default(&self) -> bool {
+        *self == Solver::default()
+    }
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Cone {
+    #[default]
+    Pyramidal,
+    Elliptic,
+}
+
+impl Cone {
+    fn is_default(&self) -> bool {
+        *self == Cone::default()
+    }
 }
 
 /// Robot geoms that meet the height field; the others still collide with the robot itself
@@ -403,6 +448,9 @@ impl Default for PhysicsConfig {
             terrain_contacts: TerrainContacts::All,
             native_ccd: true,
             ccd_iterations: 0,
+            solver: Solver::Newton,
+            cone: Cone::Pyramidal,
+            solver_tolerance: MUJOCO_TOLERANCE,
         }
     }
 }
@@ -415,7 +463,7 @@ impl PhysicsConfig {
         if self.ls_iterations == 0 {
             return Err(config_err("physics.ls_iterations", "must be ≥ 1"));
         }
-        Ok(())
+        non_negative("physics.solver_tolerance", self.solver_tolerance)
     }
 }
 
@@ -1051,6 +1099,28 @@ mod tests {
         );
         assert_eq!(flat.episode_steps(), 500);
         assert_eq!(rough.randomization.dynamics.friction, Range::new(0.8, 1.2));
+    }
+
+    #[test]
+    fn the_solver_keys_are_written_only_when_not_mujocos_defaults() {
+        let text = toml::to_string(&SimConfig::default()).unwrap();
+        for key in ["solver =", "cone =", "solver_tolerance"] {
+            assert!(!text.contains(key), "{key} in {text}");
+        }
+        let set = SimConfig::from_toml_str(
+            "[physics]\nsolver = \"cg\"\ncone = \"elliptic\"\nsolver_tolerance = 1e-6\n",
+            Path::new("x.toml"),
+        )
+        .unwrap();
+        assert_eq!(set.physics.solver, Solver::Cg);
+        assert_eq!(set.physics.cone, Cone::Elliptic);
+        let back: SimConfig = toml::from_str(&toml::to_string(&set).unwrap()).unwrap();
+        assert_eq!(back, set);
+        let err =
+            SimConfig::from_toml_str("[physics]\nsolver_tolerance = -1\n", Path::new("x.toml"))
+                .unwrap_err()
+                .to_string();
+        assert!(err.contains("physics.solver_tolerance"), "{err}");
     }
 
     #[test]

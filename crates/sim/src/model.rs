@@ -2,7 +2,7 @@
 //! motor actuators without MuJoCo-side clamping (we clip torques ourselves, so gains and
 //! limits can be scaled), the body scale k, the ground (plane or height field), visual
 //! elements discarded. Also the name → index layout every other module relies on.
-use crate::config::{SimConfig, TerrainConfig, TerrainContacts};
+use crate::config::{Cone, SimConfig, Solver, TerrainConfig, TerrainContacts};
 use crate::error::{Result, SimError};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_editing::{MjsBody, MjtLimited};
@@ -165,6 +165,16 @@ fn build(
         if cfg.physics.ccd_iterations > 0 {
             opt.ccd_iterations = cfg.physics.ccd_iterations as i32;
         }
+        opt.solver = match cfg.physics.solver {
+            Solver::Newton => MjtSolver::mjSOL_NEWTON,
+            Solver::Cg => MjtSolver::mjSOL_CG,
+            Solver::Pgs => MjtSolver::mjSOL_PGS,
+        } as i32;
+        opt.cone = match cfg.physics.cone {
+            Cone::Pyramidal => MjtCone::mjCONE_PYRAMIDAL,
+            Cone::Elliptic => MjtCone::mjCONE_ELLIPTIC,
+        } as i32;
+        opt.tolerance = cfg.physics.solver_tolerance;
     }
     if !cfg.physics.self_collisions {
         // contype 0, conaffinity 1: a robot geom still meets the ground (contype 1) but no
