@@ -319,6 +319,12 @@ fn features(a: FeaturesArgs) -> Result<()> {
         true => own,
         false => a.checkpoint.join("../../config.toml"),
     };
+    anyhow::ensure!(
+        cfg_file.is_file(),
+        "{}: no config.toml here or two levels up — give a run folder or one of its snapshots \
+         (RUN/best holds the policy only; its ranking.md names the snapshot it came from)",
+        a.checkpoint.display()
+    );
     let cfg = ExpertConfig::from_file(&cfg_file)
         .with_context(|| format!("{} (the run's config)", cfg_file.display()))?;
     let assets = a.episodes.assets.clone().unwrap_or_else(default_assets_dir);

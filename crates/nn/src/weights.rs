@@ -22,11 +22,11 @@ pub fn find<'a>(tensors: &'a [(String, Tensor)], name: &str) -> Result<&'a Tenso
 }
 
 /// Copies `tensors` into the variables of the same names, each checked to be there with the
-/// variable's shape; `shape_hint` says what a mismatch most likely means.
+/// variable's shape; `hint` says what a missing tensor or a mismatch most likely means.
 pub fn copy_named<N, T>(
     tensors: &[(String, Tensor)],
     vars: impl IntoIterator<Item = (N, T)>,
-    shape_hint: &str,
+    hint: &str,
 ) -> Result<(), String>
 where
     N: AsRef<str>,
@@ -35,11 +35,11 @@ where
     tch::no_grad(|| {
         for (name, mut var) in vars {
             let name = name.as_ref();
-            let src = find(tensors, name)?;
+            let src = find(tensors, name).map_err(|m| format!("{m} ({hint})"))?;
             let dst: &mut Tensor = var.borrow_mut();
             if src.size() != dst.size() {
                 return Err(format!(
-                    "tensor `{name}` has shape {:?}, expected {:?} ({shape_hint})",
+                    "tensor `{name}` has shape {:?}, expected {:?} ({hint})",
                     src.size(),
                     dst.size()
                 ));

@@ -294,13 +294,11 @@ impl TrainedDiscriminator {
         let vs = tch::nn::VarStore::new(tch::Device::Cpu);
         let disc =
             crate::networks::Discriminator::new(&vs.root(), 2 * AMP_FEATURE_DIM as i64, hidden);
-        if !tensors.iter().any(|(n, _)| n.starts_with("disc")) {
-            return Err(crate::checkpoint::err(
-                &file,
-                "no discriminator tensors (AMP off in this run?)",
-            ));
-        }
-        drdp_nn::weights::copy_named(&tensors, vs.variables(), "amp.disc_hidden differs?")
+        drdp_nn::weights::copy_named(
+            &tensors,
+            vs.variables(),
+            "AMP off in this run, or amp.disc_hidden differs?",
+        )
             .map_err(|m| crate::checkpoint::err(&file, m))?;
         Ok(TrainedDiscriminator { _vs: vs, disc })
     }

@@ -37,13 +37,15 @@ impl ExplorationNoise {
         let rho = self.rho;
         let keep = (1.0 - rho * rho).sqrt();
         for (prev, fresh) in self.state.chunks_mut(self.dim).zip(self.fresh.iter_mut()) {
-            for p in prev.iter_mut() {
-                let e: f32 = StandardNormal.sample(rng);
-                *p = if *fresh || rho == 0.0 {
-                    e
-                } else {
-                    rho * *p + keep * e
-                };
+            // One draw per element in the same order either way (a resumed run is exact);
+            // the branch is per env, not per element.
+            if *fresh || rho == 0.0 {
+                prev.iter_mut().for_each(|p| *p = StandardNormal.sample(rng));
+            } else {
+                for p in prev.iter_mut() {
+                    let e: f32 = StandardNormal.sample(rng);
+                    *p = rho * *p + keep * e;
+                }
             }
             *fresh = false;
         }

@@ -368,10 +368,10 @@ pub struct PhysicsConfig {
     pub ccd_iterations: u32,
     /// MuJoCo's constraint solver (its default: Newton). Not written when the default, as
     /// are the two keys below, so configs from before they existed read back unchanged.
-    #[serde(skip_serializing_if = "Solver::is_default")]
+    #[serde(skip_serializing_if = "is_default")]
     pub solver: Solver,
     /// The friction cone (MuJoCo's default: pyramidal).
-    #[serde(skip_serializing_if = "Cone::is_default")]
+    #[serde(skip_serializing_if = "is_default")]
     pub cone: Cone,
     /// The solver stops when the cost improves by less than this (MuJoCo's default 1e-8).
     #[serde(skip_serializing_if = "is_default_tolerance")]
@@ -384,6 +384,12 @@ fn is_default_tolerance(x: &f64) -> bool {
     *x == MUJOCO_TOLERANCE
 }
 
+/// Whether a key holds its type's default: keys added after configs were first written are
+/// left out then, so older configs read back (and hash) unchanged.
+fn is_default<T: Default + PartialEq>(x: &T) -> bool {
+    *x == T::default()
+}
+
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Solver {
@@ -393,24 +399,12 @@ pub enum Solver {
     Pgs,
 }
 
-impl Solver {
-    fn is_default(&self) -> bool {
-        *self == Solver::default()
-    }
-}
-
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Cone {
     #[default]
     Pyramidal,
     Elliptic,
-}
-
-impl Cone {
-    fn is_default(&self) -> bool {
-        *self == Cone::default()
-    }
 }
 
 /// Robot geoms that meet the height field; the others still collide with the robot itself
@@ -488,12 +482,8 @@ pub struct CommandConfig {
     /// place — then occur often instead of almost never (a uniform draw from the box is
     /// nearly always a forward walk with a little drift and turn). Default 0 (SPEC §2:
     /// uniform); not written when 0, so older configs read back unchanged.
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "is_default")]
     pub axis_zero_fraction: f64,
-}
-
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
 }
 
 impl Default for CommandConfig {
