@@ -299,7 +299,7 @@ impl TrainedDiscriminator {
             vs.variables(),
             "AMP off in this run, or amp.disc_hidden differs?",
         )
-            .map_err(|m| crate::checkpoint::err(&file, m))?;
+        .map_err(|m| crate::checkpoint::err(&file, m))?;
         Ok(TrainedDiscriminator { _vs: vs, disc })
     }
 

@@ -40,7 +40,8 @@ impl ExplorationNoise {
             // One draw per element in the same order either way (a resumed run is exact);
             // the branch is per env, not per element.
             if *fresh || rho == 0.0 {
-                prev.iter_mut().for_each(|p| *p = StandardNormal.sample(rng));
+                prev.iter_mut()
+                    .for_each(|p| *p = StandardNormal.sample(rng));
             } else {
                 for p in prev.iter_mut() {
                     let e: f32 = StandardNormal.sample(rng);
