@@ -211,6 +211,7 @@ impl SimConfig {
         self.commands.validate()?;
         self.episode.validate()?;
         self.termination.validate()?;
+        self.rewards.validate()?;
         self.randomization.validate()?;
         Ok(())
     }
@@ -603,6 +604,13 @@ pub struct RewardConfig {
     /// ‖v̂_xy‖ ≤ 0.1); legged_gym pays it only for a linear command (default false).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub feet_air_time_when_turning: bool,
+    /// Time constant (s) of a first-order low-pass on the base velocities the two tracking
+    /// terms compare with the command; 0 (the default, paper eq. 1): the instantaneous ones.
+    /// Why: in training rollouts the exploration noise and the gait shake the pelvis yaw rate
+    /// by ~0.7 rad/s step to step, which buries the mean turn rate a command asks for; a few
+    /// tenths of a second of averaging leaves the mean and removes most of the jitter.
+    #[serde(skip_serializing_if = "is_default")]
+    pub tracking_filter_s: f64,
 }
 
 impl Default for RewardConfig {
@@ -619,7 +627,14 @@ impl Default for RewardConfig {
             feet_air_time: 0.0,
             feet_air_time_target_s: 0.5,
             feet_air_time_when_turning: false,
+            tracking_filter_s: 0.0,
         }
+    }
+}
+
+impl RewardConfig {
+    fn validate(&self) -> Result<()> {
+        non_negative("rewards.tracking_filter_s", self.tracking_filter_s)
     }
 }
 
@@ -1091,62 +1106,74 @@ mod tests {
         assert_eq!(rough.randomization.dynamics.friction, Range::new(0.8, 1.2));
     }
 
-    #[test]
-    fn the_solver_keys_are_written_only_when_not_mujocos_defaults() {
+    /// A key added after configs were first written: absent from the default config's text
+    /// (older configs read back and hash unchanged), read from `set`, round-tripped, and — if
+    /// `bad` is given — that value refused with an error naming `key`.
+    fn check_late_key(omitted: &[&str], set: &str, bad: Option<(&str, &str)>) -> SimConfig {
         let text = toml::to_string(&SimConfig::default()).unwrap();
-        for key in ["solver =", "cone =", "solver_tolerance"] {
-            assert!(!text.contains(key), "{key} in {text}");
+        for k in omitted {
+            assert!(!text.contains(k), "{k} in {text}");
         }
-        let set = SimConfig::from_toml_str(
-            "[physics]\nsolver = \"cg\"\ncone = \"elliptic\"\nsolver_tolerance = 1e-6\n",
-            Path::new("x.toml"),
-        )
-        .unwrap();
-        assert_eq!(set.physics.solver, Solver::Cg);
-        assert_eq!(set.physics.cone, Cone::Elliptic);
-        let back: SimConfig = toml::from_str(&toml::to_string(&set).unwrap()).unwrap();
-        assert_eq!(back, set);
-        let err =
-            SimConfig::from_toml_str("[physics]\nsolver_tolerance = -1\n", Path::new("x.toml"))
+        let on = SimConfig::from_toml_str(set, Path::new("x.toml")).unwrap();
+        let back: SimConfig = toml::from_str(&toml::to_string(&on).unwrap()).unwrap();
+        assert_eq!(back, on);
+        if let Some((bad, key)) = bad {
+            let err = SimConfig::from_toml_str(bad, Path::new("x.toml"))
                 .unwrap_err()
                 .to_string();
-        assert!(err.contains("physics.solver_tolerance"), "{err}");
+            assert!(err.contains(key), "{err}");
+        }
+        on
+    }
+
+    #[test]
+    fn the_solver_keys_are_written_only_when_not_mujocos_defaults() {
+        let set = check_late_key(
+            &["solver =", "cone =", "solver_tolerance"],
+            "[physics]\nsolver = \"cg\"\ncone = \"elliptic\"\nsolver_tolerance = 1e-6\n",
+            Some((
+                "[physics]\nsolver_tolerance = -1\n",
+                "physics.solver_tolerance",
+            )),
+        );
+        assert_eq!(set.physics.solver, Solver::Cg);
+        assert_eq!(set.physics.cone, Cone::Elliptic);
     }
 
     #[test]
     fn the_axis_zero_fraction_is_checked_and_written_only_when_on() {
-        let text = toml::to_string(&SimConfig::default()).unwrap();
-        assert!(!text.contains("axis_zero_fraction"), "{text}");
-        let on = SimConfig::from_toml_str(
+        let on = check_late_key(
+            &["axis_zero_fraction"],
             "[commands]\naxis_zero_fraction = 0.3\n",
-            Path::new("x.toml"),
-        )
-        .unwrap();
+            Some((
+                "[commands]\naxis_zero_fraction = 1.5\n",
+                "commands.axis_zero_fraction",
+            )),
+        );
         assert_eq!(on.commands.axis_zero_fraction, 0.3);
-        let back: SimConfig = toml::from_str(&toml::to_string(&on).unwrap()).unwrap();
-        assert_eq!(back, on);
-        let err = SimConfig::from_toml_str(
-            "[commands]\naxis_zero_fraction = 1.5\n",
-            Path::new("x.toml"),
-        )
-        .unwrap_err()
-        .to_string();
-        assert!(err.contains("commands.axis_zero_fraction"), "{err}");
     }
 
     #[test]
     fn the_turning_air_time_key_is_written_only_when_on() {
-        // Off (the default), configs written before the key existed read back unchanged.
-        let text = toml::to_string(&SimConfig::default()).unwrap();
-        assert!(!text.contains("feet_air_time_when_turning"), "{text}");
-        let on = SimConfig::from_toml_str(
+        let on = check_late_key(
+            &["feet_air_time_when_turning"],
             "[rewards]\nfeet_air_time_when_turning = true\n",
-            Path::new("x.toml"),
-        )
-        .unwrap();
+            None,
+        );
         assert!(on.rewards.feet_air_time_when_turning);
-        let back: SimConfig = toml::from_str(&toml::to_string(&on).unwrap()).unwrap();
-        assert_eq!(back, on);
+    }
+
+    #[test]
+    fn the_tracking_filter_is_checked_and_written_only_when_on() {
+        let on = check_late_key(
+            &["tracking_filter_s"],
+            "[rewards]\ntracking_filter_s = 0.3\n",
+            Some((
+                "[rewards]\ntracking_filter_s = -0.1\n",
+                "rewards.tracking_filter_s",
+            )),
+        );
+        assert_eq!(on.rewards.tracking_filter_s, 0.3);
     }
 
     #[test]

@@ -119,6 +119,9 @@ pub struct H1Env {
     /// ‖a_t − a_{t−1}‖² and the air-time term of the step being evaluated.
     step_action_rate: f64,
     step_air_time: f64,
+    /// The base velocities the tracking terms see (vx, vy, ω_z; base frame): low-passed with
+    /// `rewards.tracking_filter_s`, the instantaneous ones when it is 0.
+    tracked_velocity: [f64; 3],
     step: u32,
     episode_steps: u32,
     command_steps: u32,
@@ -170,6 +173,7 @@ impl H1Env {
             feet_contact: [true; 2],
             step_action_rate: 0.0,
             step_air_time: 0.0,
+            tracked_velocity: [0.0; 3],
             step: 0,
             episode_steps,
             command_steps,
@@ -242,6 +246,7 @@ impl H1Env {
         for j in 0..NUM_JOINTS {
             self.last_dof_vel[j] = qvel[QVEL_JOINTS + j];
         }
+        self.tracked_velocity = self.base_velocity_planar();
     }
 
     fn place_initial_state(&mut self) {
@@ -426,6 +431,7 @@ impl H1Env {
             }
             self.feet_contact = contact;
         }
+        self.track_velocity();
         let result = self.evaluate();
         self.last_action = a;
         let qvel = self.data.qvel();
@@ -478,12 +484,33 @@ impl H1Env {
         (rotate_inverse(&r, &[v[0], v[1], v[2]]), [v[3], v[4], v[5]])
     }
 
+    /// (vx, vy, ω_z) in the base frame, as the tracking terms compare them with the command.
+    fn base_velocity_planar(&self) -> [f64; 3] {
+        let (lin, ang) = self.base_velocity_local();
+        [lin[0], lin[1], ang[2]]
+    }
+
+    /// One policy step of the tracking terms' low-pass (exact first-order discretization:
+    /// the same time constant whatever the policy rate).
+    fn track_velocity(&mut self) {
+        let v = self.base_velocity_planar();
+        let tau = self.shared.cfg.rewards.tracking_filter_s;
+        if tau == 0.0 {
+            self.tracked_velocity = v;
+            return;
+        }
+        let alpha = 1.0 - (-self.shared.cfg.control.policy_dt_s() / tau).exp();
+        for (f, v) in self.tracked_velocity.iter_mut().zip(v) {
+            *f += alpha * (v - *f);
+        }
+    }
+
     fn evaluate(&self) -> StepResult {
         let shared = &self.shared;
         let w = &shared.cfg.rewards;
         let quat = self.base_quat();
         let r = quat_to_mat(&quat);
-        let (lin, ang) = self.base_velocity_local();
+        let tv = self.tracked_velocity;
         let qpos = self.data.qpos();
         let qvel = self.data.qvel();
         let q = &qpos[QPOS_JOINTS..QPOS_JOINTS + NUM_JOINTS];
@@ -496,9 +523,9 @@ impl H1Env {
         let g = rotate_inverse(&r, &[0.0, 0.0, -1.0]);
         let terms = RewardTerms {
             tracking_lin_vel: w.tracking_lin_vel
-                * rewards::lin_vel_tracking([self.command[0], self.command[1]], [lin[0], lin[1]]),
+                * rewards::lin_vel_tracking([self.command[0], self.command[1]], [tv[0], tv[1]]),
             tracking_ang_vel: w.tracking_ang_vel
-                * rewards::ang_vel_tracking(self.command[2], ang[2]),
+                * rewards::ang_vel_tracking(self.command[2], tv[2]),
             dof_pos_limits: w.dof_pos_limits
                 * rewards::dof_pos_limit_violation(
                     q,

@@ -561,3 +561,66 @@ fn terrain_contacts_keep_the_chosen_geoms_off_the_terrain() {
     assert_eq!(h_all[..50], h_feet[..50]);
     assert_ne!(h_all, h_feet);
 }
+
+/// The tracking terms against the base velocities, low-passed by hand: with
+/// `rewards.tracking_filter_s` they follow the filtered ones, without it the instantaneous.
+fn tracking_terms_follow(filter_s: f64) -> (f64, f64) {
+    let mut cfg = config(&[]);
+    cfg.rewards.tracking_lin_vel = 1.0;
+    cfg.rewards.tracking_ang_vel = 1.0;
+    cfg.rewards.tracking_filter_s = filter_s;
+    let dt = cfg.control.policy_dt_s();
+    let mut env = H1Env::new(shared(cfg), 3, 0);
+    let planar = |env: &H1Env| {
+        let (lin, ang) = env.base_velocity_local();
+        [lin[0], lin[1], ang[2]]
+    };
+    let mut f = planar(&env);
+    let alpha = match filter_s {
+        0.0 => 1.0,
+        tau => 1.0 - (-dt / tau).exp(),
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    // Worst gap between the terms and the hand-filtered velocities, and between the
+    // terms and the instantaneous ones (the filter must make a difference).
+    let (mut err, mut gap) = (0.0f64, 0.0f64);
+    for step in 0..60 {
+        // A jittery action: the pelvis shakes, as under exploration noise.
+        let a: Vec<f32> = (0..ACTION_DIM)
+            .map(|_| rng.random_range(-0.3..0.3))
+            .collect();
+        let r = env.step(&a);
+        assert!(
+            !r.terminated,
+            "fell at step {step}, pelvis {}",
+            env.base_height_above_terrain()
+        );
+        let v = planar(&env);
+        for k in 0..3 {
+            f[k] += alpha * (v[k] - f[k]);
+        }
+        let c = env.command();
+        let lin = |u: [f64; 3]| (-((c[0] - u[0]).powi(2) + (c[1] - u[1]).powi(2)).sqrt()).exp();
+        let ang = |u: [f64; 3]| (-(c[2] - u[2]).abs()).exp();
+        let (tl, ta) = (
+            r.terms.tracking_lin_vel as f64,
+            r.terms.tracking_ang_vel as f64,
+        );
+        err = err.max((tl - lin(f)).abs()).max((ta - ang(f)).abs());
+        gap = gap.max((ta - ang(v)).abs());
+    }
+    (err, gap)
+}
+
+#[test]
+fn tracking_filter_low_passes_the_velocities_the_tracking_terms_see() {
+    let (err, gap) = tracking_terms_follow(0.3);
+    assert!(err < 1e-5, "terms off the filtered velocities by {err}");
+    assert!(
+        gap > 0.05,
+        "filtered yaw term within {gap} of the instantaneous one"
+    );
+    // Off (the default): the instantaneous velocities, as paper eq. 1.
+    let (err, gap) = tracking_terms_follow(0.0);
+    assert!(err < 1e-5 && gap < 1e-5, "{err} {gap}");
+}
