@@ -606,9 +606,9 @@ pub struct RewardConfig {
     pub feet_air_time_when_turning: bool,
     /// Time constant (s) of a first-order low-pass on the base velocities the two tracking
     /// terms compare with the command; 0 (the default, paper eq. 1): the instantaneous ones.
-    /// Why: in training rollouts the exploration noise and the gait shake the pelvis yaw rate
-    /// by ~0.7 rad/s step to step, which buries the mean turn rate a command asks for; a few
-    /// tenths of a second of averaging leaves the mean and removes most of the jitter.
+    /// Tried (run P, BENCHMARKS "Session 15") because the instantaneous yaw term pays less in
+    /// training than standing still would; the wander proved slow, and the filter did not
+    /// make the policy turn.
     #[serde(skip_serializing_if = "is_default")]
     pub tracking_filter_s: f64,
 }
@@ -1107,9 +1107,9 @@ mod tests {
     }
 
     /// A key added after configs were first written: absent from the default config's text
-    /// (older configs read back and hash unchanged), read from `set`, round-tripped, and — if
-    /// `bad` is given — that value refused with an error naming `key`.
-    fn check_late_key(omitted: &[&str], set: &str, bad: Option<(&str, &str)>) -> SimConfig {
+    /// (older configs read back and hash unchanged), read from `set` and round-tripped. (Its
+    /// out-of-range values are in `out_of_range_values_are_named`.)
+    fn check_late_key(omitted: &[&str], set: &str) -> SimConfig {
         let text = toml::to_string(&SimConfig::default()).unwrap();
         for k in omitted {
             assert!(!text.contains(k), "{k} in {text}");
@@ -1117,12 +1117,6 @@ mod tests {
         let on = SimConfig::from_toml_str(set, Path::new("x.toml")).unwrap();
         let back: SimConfig = toml::from_str(&toml::to_string(&on).unwrap()).unwrap();
         assert_eq!(back, on);
-        if let Some((bad, key)) = bad {
-            let err = SimConfig::from_toml_str(bad, Path::new("x.toml"))
-                .unwrap_err()
-                .to_string();
-            assert!(err.contains(key), "{err}");
-        }
         on
     }
 
@@ -1131,10 +1125,6 @@ mod tests {
         let set = check_late_key(
             &["solver =", "cone =", "solver_tolerance"],
             "[physics]\nsolver = \"cg\"\ncone = \"elliptic\"\nsolver_tolerance = 1e-6\n",
-            Some((
-                "[physics]\nsolver_tolerance = -1\n",
-                "physics.solver_tolerance",
-            )),
         );
         assert_eq!(set.physics.solver, Solver::Cg);
         assert_eq!(set.physics.cone, Cone::Elliptic);
@@ -1145,10 +1135,6 @@ mod tests {
         let on = check_late_key(
             &["axis_zero_fraction"],
             "[commands]\naxis_zero_fraction = 0.3\n",
-            Some((
-                "[commands]\naxis_zero_fraction = 1.5\n",
-                "commands.axis_zero_fraction",
-            )),
         );
         assert_eq!(on.commands.axis_zero_fraction, 0.3);
     }
@@ -1158,7 +1144,6 @@ mod tests {
         let on = check_late_key(
             &["feet_air_time_when_turning"],
             "[rewards]\nfeet_air_time_when_turning = true\n",
-            None,
         );
         assert!(on.rewards.feet_air_time_when_turning);
     }
@@ -1168,10 +1153,6 @@ mod tests {
         let on = check_late_key(
             &["tracking_filter_s"],
             "[rewards]\ntracking_filter_s = 0.3\n",
-            Some((
-                "[rewards]\ntracking_filter_s = -0.1\n",
-                "rewards.tracking_filter_s",
-            )),
         );
         assert_eq!(on.rewards.tracking_filter_s, 0.3);
     }
@@ -1197,8 +1178,20 @@ mod tests {
     }
 
     #[test]
-    fn negative_sizes_are_named() {
+    fn out_of_range_values_are_named() {
         for (text, key) in [
+            (
+                "[physics]\nsolver_tolerance = -1\n",
+                "physics.solver_tolerance",
+            ),
+            (
+                "[commands]\naxis_zero_fraction = 1.5\n",
+                "commands.axis_zero_fraction",
+            ),
+            (
+                "[rewards]\ntracking_filter_s = -0.1\n",
+                "rewards.tracking_filter_s",
+            ),
             (
                 "[randomization.terrain]\ntile_size_m = -8.0\n",
                 "randomization.terrain.tile_size_m",
