@@ -1,6 +1,8 @@
 //! The expert's actor as ONNX: raw 63-value observation → observation normalizer (folded in:
 //! (o − mean) / (std + 0.01), clipped) → ELU MLP → 19 actions, the deterministic mean the
-//! expert acts with (`drdp_rl::policy::ExpertPolicy`).
+//! expert acts with (`drdp_rl::policy::ExpertPolicy`). An actor trained on an observation
+//! history (`ppo.obs_history` = k > 1) takes `[batch, k, 63]`, oldest frame first; the
+//! caller keeps the history (at an episode start, the first observation repeated k times).
 use crate::onnx::{Attr, Dim, Elem, Graph};
 use crate::params::Params;
 use crate::ExportError;
@@ -14,13 +16,36 @@ pub const OUTPUT: &str = "action";
 /// The normalizer's ε, as in `drdp_rl::normalizer::Normalizer::apply`.
 pub const NORMALIZER_EPS: f64 = 1e-2;
 
+/// The graph input's shape: `[batch, 63]`, or `[batch, k, 63]` for a k-frame history.
+fn input_dims(meta: &PolicyMeta) -> Vec<Dim> {
+    let obs = Dim::Fixed(OBS_DIM as i64);
+    if meta.obs_history == 1 {
+        vec![Dim::Batch, obs]
+    } else {
+        vec![Dim::Batch, Dim::Fixed(meta.obs_history as i64), obs]
+    }
+}
+
+/// The input's shape without the batch dimension (the sidecar's and the reference sample's).
+pub fn input_shape(meta: &PolicyMeta) -> Vec<i64> {
+    if meta.obs_history == 1 {
+        vec![OBS_DIM as i64]
+    } else {
+        vec![meta.obs_history as i64, OBS_DIM as i64]
+    }
+}
+
 pub fn graph(params: &Params, meta: &PolicyMeta) -> Result<ModelProto, ExportError> {
     let mut g = Graph::new("drdp_expert_actor");
     let obs = g.input(
         INPUT,
         Elem::F32,
-        &[Dim::Batch, Dim::Fixed(OBS_DIM as i64)],
-        "raw policy observation (layout in the sidecar JSON)",
+        &input_dims(meta),
+        if meta.obs_history == 1 {
+            "raw policy observation (layout in the sidecar JSON)"
+        } else {
+            "the last obs_history raw policy observations, oldest first (layout in the sidecar JSON)"
+        },
     );
     let n = &meta.obs_normalizer;
     let mean: Vec<f32> = n.mean.iter().map(|&m| m as f32).collect();
@@ -37,8 +62,11 @@ pub fn graph(params: &Params, meta: &PolicyMeta) -> Result<ModelProto, ExportErr
     let x = g.op("Sub", &[&obs, &mean], vec![]);
     let x = g.mul(&x, &inv);
     let mut x = g.op("Clip", &[&x, &lo, &hi], vec![]);
+    if meta.obs_history > 1 {
+        x = g.op("Flatten", &[&x], vec![("axis", Attr::Int(1))]);
+    }
     // `actor.{0,2,4,…}` are the Linear layers of the PyTorch-numbered Sequential.
-    let mut fan_in = d;
+    let mut fan_in = meta.actor_input_dim() as i64;
     let mut widths = meta.hidden.clone();
     widths.push(ACTION_DIM as i64);
     for (k, &w) in widths.iter().enumerate() {

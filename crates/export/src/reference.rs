@@ -61,11 +61,19 @@ fn to_vec(t: &Tensor) -> Vec<f32> {
 pub fn expert(dir: &Path, batch: usize, seed: i64) -> Result<Sample, ExportError> {
     let mut policy =
         drdp_rl::policy::ExpertPolicy::load(dir).map_err(|e| ExportError::msg(e.to_string()))?;
-    let obs = drdp_nn::rng::seeded(seed, || randn(&[batch, OBS_DIM], 2.0));
+    let frames = policy.meta.obs_history;
+    let obs = drdp_nn::rng::seeded(seed, || randn(&[batch, frames * OBS_DIM], 2.0));
     let mut act = vec![0.0f32; batch * ACTION_DIM];
-    policy.act(&obs, &vec![0.0; batch * PRIVILEGED_DIM], &mut act);
+    let mut shape = vec![batch];
+    shape.extend(crate::expert::input_shape(&policy.meta).iter().map(|&d| d as usize));
+    if frames == 1 {
+        policy.act(&obs, &vec![0.0; batch * PRIVILEGED_DIM], &mut act);
+    } else {
+        // Distinct random frames (a fresh `act` would repeat one observation k times).
+        policy.act_stacked(&obs, &mut act);
+    }
     Ok(Sample {
-        inputs: vec![Named::f32(crate::expert::INPUT, &[batch, OBS_DIM], obs)],
+        inputs: vec![Named::f32(crate::expert::INPUT, &shape, obs)],
         outputs: vec![Named::f32(crate::expert::OUTPUT, &[batch, ACTION_DIM], act)],
     })
 }

@@ -183,7 +183,11 @@ pub fn expert(meta: &PolicyMeta, env: &SimConfig, out: &Path) -> Sidecar {
         graph: file_name(out),
         kind: "expert-actor",
         opset: crate::onnx::OPSET,
-        inputs: vec![io(crate::expert::INPUT, "float32", &[OBS_DIM as i64])],
+        inputs: vec![io(
+            crate::expert::INPUT,
+            "float32",
+            &crate::expert::input_shape(meta),
+        )],
         outputs: vec![io(crate::expert::OUTPUT, "float32", &[ACTION_DIM as i64])],
         observation: observation(),
         action: action(env),
@@ -196,11 +200,22 @@ pub fn expert(meta: &PolicyMeta, env: &SimConfig, out: &Path) -> Sidecar {
             },
         }),
         diffusion: None,
-        usage: format!(
-            "every {:.0} ms: build the raw observation (layout), run the graph, send the \
-             action through the action law to the PD loop",
-            env.control.policy_dt_s() * 1e3
-        ),
+        usage: if meta.obs_history == 1 {
+            format!(
+                "every {:.0} ms: build the raw observation (layout), run the graph, send the \
+                 action through the action law to the PD loop",
+                env.control.policy_dt_s() * 1e3
+            )
+        } else {
+            format!(
+                "every {:.0} ms: build the raw observation (layout), stack it after the {} \
+                 before it (oldest first; at an episode start, the first observation repeated \
+                 {} times), run the graph, send the action through the action law to the PD loop",
+                env.control.policy_dt_s() * 1e3,
+                meta.obs_history - 1,
+                meta.obs_history
+            )
+        },
     }
 }
 

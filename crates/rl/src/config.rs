@@ -107,6 +107,10 @@ impl Default for ExpertConfig {
     }
 }
 
+/// The longest observation history an actor may take (`ppo.obs_history`): 16 frames are
+/// 0.32 s at 50 Hz, beyond which the first layer only grows.
+pub const MAX_OBS_HISTORY: usize = 16;
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PpoConfig {
@@ -151,6 +155,15 @@ pub struct PpoConfig {
     /// (`drdp_sim::mirror`; rsl_rl's mirror loss). 0: off. A symmetric robot, reference set
     /// and command range do not by themselves keep PPO from settling into a lopsided gait.
     pub symmetry_coef: f64,
+    /// Frames of its own observation the actor sees, oldest first (`crate::history`; 1: the
+    /// current one only, the paper's actor). The observation has no velocities (SPEC §2), so
+    /// a one-frame actor cannot sense its rotation; the critic keeps its one privileged frame.
+    #[serde(skip_serializing_if = "is_one")]
+    pub obs_history: usize,
+}
+
+fn is_one(v: &usize) -> bool {
+    *v == 1
 }
 
 impl Default for PpoConfig {
@@ -177,6 +190,7 @@ impl Default for PpoConfig {
             reward_scale: 0.02,
             only_positive_rewards: true,
             symmetry_coef: 0.0,
+            obs_history: 1,
         }
     }
 }
@@ -421,6 +435,12 @@ impl ExpertConfig {
             return bad(
                 "ppo.symmetry_coef",
                 "must be ≥ 0 (0 turns the mirror loss off)",
+            );
+        }
+        if !(1..=MAX_OBS_HISTORY).contains(&p.obs_history) {
+            return bad(
+                "ppo.obs_history",
+                &format!("must lie in 1..={MAX_OBS_HISTORY} (1: the current observation only)"),
             );
         }
         let a = &self.amp;

@@ -3,6 +3,7 @@
 //! - `networks`: actor, critic, discriminator (PyTorch-style parameter names).
 //! - `ppo`, `amp`, `gae`, `reward`: the maths, as pure functions with hand-checked tests.
 //! - `exploration`: PPO's action noise (white, or AR(1) in time).
+//! - `history`: the actor's stacked past observations (`ppo.obs_history`).
 //! - `normalizer`: observation statistics with savable state (the optimizer is `drdp_nn::Adam`).
 //! - `config`, `runner`, `checkpoint`, `policy`: the training loop, its files, and the
 //!   trained actor as a `BatchPolicy`.
@@ -12,6 +13,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod exploration;
 pub mod gae;
+pub mod history;
 pub mod learner;
 pub mod networks;
 pub mod normalizer;

@@ -1,8 +1,11 @@
 //! The trained actor as a `BatchPolicy`: normalizes observations with the saved statistics
-//! and returns the deterministic mean action (the expert "acts deterministically").
+//! and returns the deterministic mean action (the expert "acts deterministically"). An actor
+//! trained on an observation history (`ppo.obs_history` > 1) keeps one per env here, reset
+//! by `reset_env` at each episode start, as in training.
 use crate::checkpoint::{
     err, read_json, write_json, write_tensors, CheckpointError, NormalizerState,
 };
+use crate::history::ObsHistory;
 use crate::networks::{mlp, Activation};
 use crate::normalizer::Normalizer;
 use drdp_sim::{BatchPolicy, SimConfig, ACTION_DIM, OBS_DIM};
@@ -19,6 +22,25 @@ pub struct PolicyMeta {
     pub obs_normalizer: NormalizerState,
     pub iteration: usize,
     pub env_steps: u64,
+    /// Observation frames the actor takes, oldest first (its input is `obs_history · obs_dim`
+    /// wide); 1 in policies written before the key existed.
+    #[serde(default = "one_frame", skip_serializing_if = "is_one_frame")]
+    pub obs_history: usize,
+}
+
+fn one_frame() -> usize {
+    1
+}
+
+fn is_one_frame(v: &usize) -> bool {
+    *v == 1
+}
+
+impl PolicyMeta {
+    /// Width of the actor's input row.
+    pub fn actor_input_dim(&self) -> usize {
+        self.obs_history * self.obs_dim
+    }
 }
 
 /// The policy folder of `dir` (a run folder holding `policy/`, or the policy folder itself)
@@ -40,6 +62,16 @@ pub fn read_policy_meta(dir: &Path) -> Result<(PathBuf, PolicyMeta), CheckpointE
             ),
         ));
     }
+    if !(1..=crate::config::MAX_OBS_HISTORY).contains(&meta.obs_history) {
+        return Err(err(
+            &dir.join("policy.json"),
+            format!(
+                "obs_history is {}, must lie in 1..={}",
+                meta.obs_history,
+                crate::config::MAX_OBS_HISTORY
+            ),
+        ));
+    }
     Ok((dir, meta))
 }
 
@@ -50,6 +82,8 @@ pub struct ExpertPolicy {
     pub meta: PolicyMeta,
     /// The env config the expert was trained with (action scale, default pose, gains).
     pub env: Option<SimConfig>,
+    /// Per env, the frames the actor sees (sized by the first `act`).
+    history: Option<ObsHistory>,
     buf: Vec<f32>,
 }
 
@@ -73,7 +107,7 @@ impl ExpertPolicy {
         let mut vs = nn::VarStore::new(Device::Cpu);
         let actor = mlp(
             vs.root() / "actor",
-            meta.obs_dim as i64,
+            meta.actor_input_dim() as i64,
             &meta.hidden,
             meta.act_dim as i64,
             Activation::Elu,
@@ -91,8 +125,25 @@ impl ExpertPolicy {
             norm,
             meta,
             env,
+            history: None,
             buf: Vec::new(),
         })
+    }
+
+    /// Mean actions for raw actor inputs: rows of `meta.obs_history` observations, oldest
+    /// first (what `act` builds from its history; the ONNX graph's input).
+    pub fn act_stacked(&mut self, stacked: &[f32], actions: &mut [f32]) {
+        let width = self.meta.actor_input_dim();
+        self.buf.clear();
+        self.buf.extend_from_slice(stacked);
+        self.norm.apply(&mut self.buf);
+        let b = stacked.len() / width;
+        let out = tch::no_grad(|| {
+            self.actor
+                .forward(&Tensor::from_slice(&self.buf).view([b as i64, width as i64]))
+        });
+        let v = Vec::<f32>::try_from(&out.flatten(0, -1).to_kind(Kind::Float)).expect("float");
+        actions.copy_from_slice(&v);
     }
 
     pub fn num_parameters(&self) -> i64 {
@@ -102,16 +153,23 @@ impl ExpertPolicy {
 
 impl BatchPolicy for ExpertPolicy {
     fn act(&mut self, obs: &[f32], _privileged: &[f32], actions: &mut [f32]) {
-        self.buf.clear();
-        self.buf.extend_from_slice(obs);
-        self.norm.apply(&mut self.buf);
-        let b = obs.len() / OBS_DIM;
-        let out = tch::no_grad(|| {
-            self.actor
-                .forward(&Tensor::from_slice(&self.buf).view([b as i64, OBS_DIM as i64]))
-        });
-        let v = Vec::<f32>::try_from(&out.flatten(0, -1).to_kind(Kind::Float)).expect("float");
-        actions.copy_from_slice(&v);
+        if self.meta.obs_history == 1 {
+            return self.act_stacked(obs, actions);
+        }
+        let (b, frames) = (obs.len() / OBS_DIM, self.meta.obs_history);
+        let mut h = self
+            .history
+            .take()
+            .filter(|h| h.envs() == b) // another batch size starts every env afresh
+            .unwrap_or_else(|| ObsHistory::new(b, frames, OBS_DIM));
+        h.push(obs);
+        self.act_stacked(h.stacked(), actions);
+        self.history = Some(h);
+    }
+    fn reset_env(&mut self, env: usize) {
+        if let Some(h) = self.history.as_mut().filter(|h| env < h.envs()) {
+            h.reset(env);
+        }
     }
     fn name(&self) -> String {
         format!("expert@{}", self.meta.iteration)

@@ -102,6 +102,8 @@ pub struct Runner {
     ep_return: Vec<f64>,
     ep_len: Vec<u32>,
     recent: VecDeque<(f64, u32)>,
+    /// Each env's recent observations, raw; the actor sees them stacked (`ppo.obs_history`).
+    history: crate::history::ObsHistory,
     /// The observation's mirror map when the symmetry loss is on.
     obs_mirror: Option<drdp_sim::mirror::SignedPermutation>,
     /// The H1 model folder, to rebuild the envs when a curriculum stage begins.
@@ -201,8 +203,10 @@ impl Runner {
             venv.set_feature_hook(AMP_FEATURE_DIM, drdp_motion::amp::feature_hook(layout));
         }
         let amp = cfg.amp.enabled.then_some((&cfg.amp, 2 * AMP_FEATURE_DIM));
+        let frames = cfg.ppo.obs_history;
+        let actor_dim = frames * OBS_DIM;
         let mut learner =
-            Learner::new(OBS_DIM, PRIVILEGED_DIM, ACTION_DIM, &cfg.ppo, amp, cfg.seed);
+            Learner::new(actor_dim, PRIVILEGED_DIM, ACTION_DIM, &cfg.ppo, amp, cfg.seed);
         let obs_mirror = (cfg.ppo.symmetry_coef > 0.0).then(|| {
             let a = drdp_sim::mirror::action();
             learner.set_action_mirror(&a.index, &a.sign);
@@ -215,7 +219,7 @@ impl Runner {
             storage: RolloutStorage::new(
                 cfg.ppo.steps_per_env,
                 n,
-                OBS_DIM,
+                actor_dim,
                 PRIVILEGED_DIM,
                 ACTION_DIM,
             ),
@@ -246,6 +250,7 @@ impl Runner {
             ep_return: vec![0.0; n],
             ep_len: vec![0; n],
             recent: VecDeque::new(),
+            history: crate::history::ObsHistory::new(n, frames, OBS_DIM),
             obs_mirror,
             assets: assets.to_path_buf(),
             cfg,
@@ -358,6 +363,7 @@ impl Runner {
         self.ep_return.iter_mut().for_each(|v| *v = 0.0);
         self.ep_len.iter_mut().for_each(|v| *v = 0);
         self.recent.clear();
+        self.history.reset_all();
         self.noise.restart();
         Ok(())
     }
@@ -443,12 +449,16 @@ impl Runner {
         };
         let mut pair = vec![0.0f32; n * 2 * AMP_FEATURE_DIM];
         for _ in 0..self.cfg.ppo.steps_per_env {
-            let obs = Self::normalized(&mut self.obs_norm, &self.venv.obs, true);
+            // The statistics are of single observations; every stacked frame is normalized
+            // with them.
+            self.obs_norm.update(&self.venv.obs);
+            self.history.push(&self.venv.obs);
+            let obs = Self::normalized(&mut self.obs_norm, self.history.stacked(), false);
             let cobs = Self::normalized(&mut self.critic_norm, &self.venv.privileged, true);
             let noise = self.noise.next(&mut self.rng);
             let out = self.learner.act(&obs, &cobs, noise);
             if let Some(m) = &self.obs_mirror {
-                let mut mirrored = m.apply(&self.venv.obs);
+                let mut mirrored = m.apply(self.history.stacked());
                 self.obs_norm.apply(&mut mirrored);
                 self.storage.record_mirrored_obs(&mirrored);
             }
@@ -474,6 +484,7 @@ impl Runner {
                 dones[e] = done as u8;
                 if done {
                     self.noise.new_episode(e);
+                    self.history.reset(e);
                 }
                 if timeout {
                     timeouts.push(e);
@@ -750,13 +761,14 @@ impl Runner {
             obs_normalizer: (&self.obs_norm).into(),
             iteration: self.iteration,
             env_steps: self.env_steps,
+            obs_history: self.cfg.ppo.obs_history,
         };
         ExpertPolicy::export(dir, actor, &meta, &self.venv.env(0).shared().cfg)?;
         Ok(())
     }
 
-    /// Mean actions of the current actor for raw observations (tests compare against a
-    /// loaded policy).
+    /// Mean actions of the current actor for raw actor inputs: rows of `ppo.obs_history`
+    /// stacked observations, oldest first (tests compare against a loaded policy).
     pub fn mean_actions(&self, raw_obs: &[f32]) -> Vec<f32> {
         let mut o = raw_obs.to_vec();
         self.obs_norm.apply(&mut o);

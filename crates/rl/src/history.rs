@@ -1,0 +1,113 @@
+//! The actor's observation history: per env, the last `frames` policy observations, oldest
+//! first, stacked into one input row of `frames · dim` values.
+//!
+//! Why: SPEC §2's policy observation carries no base velocities (paper §3, after DiffuseLoco),
+//! so a one-frame actor cannot sense how fast it turns or slides — the runs of sessions 13–15
+//! walked forward but never followed a turning or sideways command. A few past frames let
+//! the actor infer its rotation from how gravity and the joints move, while the observation
+//! itself (and the datasets' `observation.state`) stays SPEC's 63 values.
+//!
+//! A fresh episode's history is its first observation repeated (rsl_rl-style history
+//! buffers do the same), so the actor never sees another episode's frames or zeros it was
+//! not trained on. With `frames = 1` the stacked row is the observation itself.
+
+#[derive(Debug, Clone)]
+pub struct ObsHistory {
+    frames: usize,
+    dim: usize,
+    /// `[env][frames][dim]`, oldest frame first.
+    buf: Vec<f32>,
+    /// Per env: the next `push` starts a new episode (fills every frame).
+    fresh: Vec<bool>,
+}
+
+impl ObsHistory {
+    pub fn new(envs: usize, frames: usize, dim: usize) -> ObsHistory {
+        assert!(frames >= 1, "an observation history holds at least one frame");
+        ObsHistory {
+            frames,
+            dim,
+            buf: vec![0.0; envs * frames * dim],
+            fresh: vec![true; envs],
+        }
+    }
+
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    pub fn envs(&self) -> usize {
+        self.fresh.len()
+    }
+
+    /// Width of one stacked row.
+    pub fn width(&self) -> usize {
+        self.frames * self.dim
+    }
+
+    /// Adds every env's newest observation (`obs` is `[envs][dim]`).
+    pub fn push(&mut self, obs: &[f32]) {
+        let (d, w) = (self.dim, self.width());
+        assert_eq!(obs.len(), self.envs() * d, "one observation per env");
+        for ((row, o), fresh) in self
+            .buf
+            .chunks_mut(w)
+            .zip(obs.chunks(d))
+            .zip(self.fresh.iter_mut())
+        {
+            if *fresh {
+                row.chunks_mut(d).for_each(|f| f.copy_from_slice(o));
+                *fresh = false;
+            } else {
+                row.copy_within(d.., 0);
+                row[w - d..].copy_from_slice(o);
+            }
+        }
+    }
+
+    /// Env `env` started a new episode: its next `push` fills its whole history.
+    pub fn reset(&mut self, env: usize) {
+        self.fresh[env] = true;
+    }
+
+    pub fn reset_all(&mut self) {
+        self.fresh.iter_mut().for_each(|f| *f = true);
+    }
+
+    /// The stacked rows, `[envs][frames · dim]`.
+    pub fn stacked(&self) -> &[f32] {
+        &self.buf
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keeps_the_last_frames_oldest_first_and_refills_after_a_reset() {
+        let mut h = ObsHistory::new(2, 3, 2);
+        h.push(&[1.0, 1.5, 10.0, 10.5]);
+        // A fresh episode repeats its first observation.
+        assert_eq!(&h.stacked()[..6], &[1.0, 1.5, 1.0, 1.5, 1.0, 1.5]);
+        h.push(&[2.0, 2.5, 20.0, 20.5]);
+        h.push(&[3.0, 3.5, 30.0, 30.5]);
+        h.push(&[4.0, 4.5, 40.0, 40.5]);
+        assert_eq!(&h.stacked()[..6], &[2.0, 2.5, 3.0, 3.5, 4.0, 4.5]);
+        assert_eq!(&h.stacked()[6..], &[20.0, 20.5, 30.0, 30.5, 40.0, 40.5]);
+        h.reset(1);
+        h.push(&[5.0, 5.5, 50.0, 50.5]);
+        assert_eq!(&h.stacked()[..6], &[3.0, 3.5, 4.0, 4.5, 5.0, 5.5]);
+        assert_eq!(&h.stacked()[6..], &[50.0, 50.5, 50.0, 50.5, 50.0, 50.5]);
+    }
+
+    #[test]
+    fn one_frame_is_the_observation_itself() {
+        let mut h = ObsHistory::new(2, 1, 3);
+        for t in 0..4 {
+            let o: Vec<f32> = (0..6).map(|i| (t * 10 + i) as f32).collect();
+            h.push(&o);
+            assert_eq!(h.stacked(), &o[..]);
+        }
+    }
+}
