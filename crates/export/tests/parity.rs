@@ -187,3 +187,54 @@ fn a_checkpoint_that_does_not_fit_its_config_is_refused_with_the_tensor_named() 
         "nothing is left behind"
     );
 }
+
+/// An expert actor on a 3-frame observation history: the graph takes `[batch, 3, 63]` (oldest
+/// frame first), normalizes each frame and gives the loaded policy's actions on the same
+/// stacked rows.
+#[test]
+fn an_actor_on_an_observation_history_matches_drdp_in_tract() {
+    use drdp_rl::checkpoint::NormalizerState;
+    use drdp_rl::policy::{ExpertPolicy, PolicyMeta};
+    let dir = tmp("history-policy");
+    let frames = 3;
+    let hidden = vec![32, 16];
+    let vs = nn::VarStore::new(Device::Cpu);
+    tch::manual_seed(5);
+    let _actor = drdp_rl::networks::mlp(
+        vs.root() / "actor",
+        (frames * OBS_DIM) as i64,
+        &hidden,
+        ACTION_DIM as i64,
+        drdp_rl::networks::Activation::Elu,
+    );
+    let tensors: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+    let meta = PolicyMeta {
+        obs_dim: OBS_DIM,
+        act_dim: ACTION_DIM,
+        hidden,
+        obs_normalizer: NormalizerState {
+            mean: (0..OBS_DIM).map(|i| (i % 5) as f64 * 0.1 - 0.2).collect(),
+            var: (0..OBS_DIM).map(|i| 0.5 + (i % 7) as f64 * 0.2).collect(),
+            count: 100.0,
+            clip: 5.0,
+        },
+        iteration: 1,
+        env_steps: 1,
+        obs_history: frames,
+    };
+    ExpertPolicy::export(&dir, tensors, &meta, &drdp_sim::SimConfig::default()).unwrap();
+    let out = tmp("history").join("actor.onnx");
+    let w = drdp_export::export_expert(&dir, &out).unwrap();
+    let side: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&w.sidecar).unwrap()).unwrap();
+    assert_eq!(
+        side["inputs"][0]["shape"],
+        serde_json::json!(["batch", frames, OBS_DIM])
+    );
+    for b in [1usize, 8] {
+        let s = drdp_export::reference::expert(&dir, b, 11).unwrap();
+        assert_eq!(s.inputs[0].shape, vec![b, frames, OBS_DIM]);
+        let err = tract_error(&out, &s);
+        assert!(err < 1e-4, "batch {b}: max |Δ| = {err}");
+    }
+}

@@ -104,6 +104,9 @@ fn config_errors_name_the_key() {
     std::fs::write(&p, "[ppo]\nclip = 1.5\n").unwrap();
     let e = ExpertConfig::from_file(&p).unwrap_err().to_string();
     assert!(e.contains("ppo.clip"), "{e}");
+    std::fs::write(&p, "[ppo]\nobs_history = 0\n").unwrap();
+    let e = ExpertConfig::from_file(&p).unwrap_err().to_string();
+    assert!(e.contains("ppo.obs_history"), "{e}");
     std::fs::write(&p, "[env.randomization.dynamics]\nfriction = [2.0, 1.0]\n").unwrap();
     let e = ExpertConfig::from_file(&p).unwrap_err().to_string();
     assert!(e.contains("friction"), "{e}");
@@ -418,4 +421,56 @@ fn a_runs_discriminator_loads_from_its_checkpoint_and_scores_transitions() {
         "{e}"
     );
     std::fs::remove_dir_all(&d).ok();
+}
+
+/// An actor on a 3-frame observation history: the run resumes exactly, its config writes the
+/// key (and a 1-frame one does not), and the exported policy, fed one observation per step,
+/// acts like the trained actor on the stacked frames — the first observation repeated at the
+/// start and again after `reset_env`.
+#[test]
+fn history_actor_resumes_exactly_and_acts_on_its_stacked_frames() {
+    let assets = default_assets_dir();
+    let mut cfg = tiny();
+    cfg.ppo.obs_history = 3;
+    assert!(cfg.to_toml().contains("obs_history = 3"));
+    assert!(!tiny().to_toml().contains("obs_history"));
+    let a = dir("hist-a");
+    Runner::new(cfg.clone(), &a, &assets)
+        .unwrap()
+        .run(|_| {})
+        .unwrap();
+    let b = dir("hist-b");
+    let mut half = cfg.clone();
+    half.runner.iterations = 2;
+    Runner::new(half, &b, &assets).unwrap().run(|_| {}).unwrap();
+    let mut r = Runner::resume(&b, &assets).unwrap();
+    r.cfg.runner.iterations = 4;
+    r.run(|_| {}).unwrap();
+    assert_eq!(metrics(&a), metrics(&b));
+
+    let frames: Vec<Vec<f32>> = (0..5)
+        .map(|t| {
+            (0..OBS_DIM)
+                .map(|i| ((i * 31 + t * 17) % 50) as f32 / 25.0 - 1.0)
+                .collect()
+        })
+        .collect();
+    let stack = |ids: [usize; 3]| -> Vec<f32> { ids.iter().flat_map(|&t| frames[t].clone()).collect() };
+    let mut p = ExpertPolicy::load(&b).unwrap();
+    assert_eq!(p.meta.obs_history, 3);
+    let mut got = vec![0.0f32; drdp_sim::ACTION_DIM];
+    for (t, ids) in [[0, 0, 0], [0, 0, 1], [0, 1, 2], [1, 2, 3]].into_iter().enumerate() {
+        p.act(&frames[t], &[], &mut got);
+        assert_eq!(got, r.mean_actions(&stack(ids)), "step {t}");
+    }
+    p.reset_env(0);
+    p.act(&frames[4], &[], &mut got);
+    assert_eq!(got, r.mean_actions(&stack([4, 4, 4])), "after reset_env");
+    assert_ne!(
+        r.mean_actions(&stack([4, 4, 4])),
+        r.mean_actions(&stack([2, 3, 4])),
+        "the actor ignores its past frames"
+    );
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
 }
