@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""velocity-probe.py DATASET [frames...]: how well the actor's input predicts the base velocities it
-does not observe. Fits a small MLP (numpy, Adam) from k stacked policy observations (command
-and previous action left out: they say what was asked, not what happens) to the privileged
-base vx, vy, yaw rate; prints the held-out R² per target (episodes split 80/20). Needs numpy and pyarrow (`pip install numpy pyarrow`);
-the dataset comes from `drdp collect` (its `observation.privileged` holds the velocities)."""
+"""velocity-probe.py DATASET [frames...]: how well the actor's input predicts the base
+velocities it does not observe. Fits a small MLP (numpy, Adam) from k stacked policy
+observations (command and previous action left out: they say what was asked, not what
+happens) to the privileged base vx, vy, yaw rate; prints the held-out R² per target (episodes
+split 80/20). Needs numpy and pyarrow (`pip install numpy pyarrow`); the dataset comes from
+`drdp collect` (its `observation.privileged` holds the velocities)."""
 import sys, glob
 import numpy as np, pyarrow.parquet as pq
 
