@@ -68,7 +68,7 @@ fn a_stopped_run_resumes_to_the_bytes_of_an_unstopped_one() {
     run_ok(&mut train(&ds, &cfg, &whole));
 
     let cut = dir.join("cut");
-    let mut child = train(&ds, &cfg, &cut)
+    let child = train(&ds, &cfg, &cut)
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
