@@ -65,7 +65,11 @@ pub fn expert(dir: &Path, batch: usize, seed: i64) -> Result<Sample, ExportError
     let obs = drdp_nn::rng::seeded(seed, || randn(&[batch, frames * OBS_DIM], 2.0));
     let mut act = vec![0.0f32; batch * ACTION_DIM];
     let mut shape = vec![batch];
-    shape.extend(crate::expert::input_shape(&policy.meta).iter().map(|&d| d as usize));
+    shape.extend(
+        crate::expert::input_shape(&policy.meta)
+            .iter()
+            .map(|&d| d as usize),
+    );
     if frames == 1 {
         policy.act(&obs, &vec![0.0; batch * PRIVILEGED_DIM], &mut act);
     } else {

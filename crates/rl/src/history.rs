@@ -23,7 +23,10 @@ pub struct ObsHistory {
 
 impl ObsHistory {
     pub fn new(envs: usize, frames: usize, dim: usize) -> ObsHistory {
-        assert!(frames >= 1, "an observation history holds at least one frame");
+        assert!(
+            frames >= 1,
+            "an observation history holds at least one frame"
+        );
         ObsHistory {
             frames,
             dim,

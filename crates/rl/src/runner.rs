@@ -205,8 +205,14 @@ impl Runner {
         let amp = cfg.amp.enabled.then_some((&cfg.amp, 2 * AMP_FEATURE_DIM));
         let frames = cfg.ppo.obs_history;
         let actor_dim = frames * OBS_DIM;
-        let mut learner =
-            Learner::new(actor_dim, PRIVILEGED_DIM, ACTION_DIM, &cfg.ppo, amp, cfg.seed);
+        let mut learner = Learner::new(
+            actor_dim,
+            PRIVILEGED_DIM,
+            ACTION_DIM,
+            &cfg.ppo,
+            amp,
+            cfg.seed,
+        );
         let obs_mirror = (cfg.ppo.symmetry_coef > 0.0).then(|| {
             let a = drdp_sim::mirror::action();
             learner.set_action_mirror(&a.index, &a.sign);

@@ -455,11 +455,15 @@ fn history_actor_resumes_exactly_and_acts_on_its_stacked_frames() {
                 .collect()
         })
         .collect();
-    let stack = |ids: [usize; 3]| -> Vec<f32> { ids.iter().flat_map(|&t| frames[t].clone()).collect() };
+    let stack =
+        |ids: [usize; 3]| -> Vec<f32> { ids.iter().flat_map(|&t| frames[t].clone()).collect() };
     let mut p = ExpertPolicy::load(&b).unwrap();
     assert_eq!(p.meta.obs_history, 3);
     let mut got = vec![0.0f32; drdp_sim::ACTION_DIM];
-    for (t, ids) in [[0, 0, 0], [0, 0, 1], [0, 1, 2], [1, 2, 3]].into_iter().enumerate() {
+    for (t, ids) in [[0, 0, 0], [0, 0, 1], [0, 1, 2], [1, 2, 3]]
+        .into_iter()
+        .enumerate()
+    {
         p.act(&frames[t], &[], &mut got);
         assert_eq!(got, r.mean_actions(&stack(ids)), "step {t}");
     }
