@@ -16,17 +16,8 @@ pub const OUTPUT: &str = "action";
 /// The normalizer's ε, as in `drdp_rl::normalizer::Normalizer::apply`.
 pub const NORMALIZER_EPS: f64 = 1e-2;
 
-/// The graph input's shape: `[batch, 63]`, or `[batch, k, 63]` for a k-frame history.
-fn input_dims(meta: &PolicyMeta) -> Vec<Dim> {
-    let obs = Dim::Fixed(OBS_DIM as i64);
-    if meta.obs_history == 1 {
-        vec![Dim::Batch, obs]
-    } else {
-        vec![Dim::Batch, Dim::Fixed(meta.obs_history as i64), obs]
-    }
-}
-
-/// The input's shape without the batch dimension (the sidecar's and the reference sample's).
+/// The input's shape without the batch dimension (the graph's, the sidecar's and the
+/// reference sample's): `[63]`, or `[k, 63]` for a k-frame history.
 pub fn input_shape(meta: &PolicyMeta) -> Vec<i64> {
     if meta.obs_history == 1 {
         vec![OBS_DIM as i64]
@@ -40,7 +31,9 @@ pub fn graph(params: &Params, meta: &PolicyMeta) -> Result<ModelProto, ExportErr
     let obs = g.input(
         INPUT,
         Elem::F32,
-        &input_dims(meta),
+        &std::iter::once(Dim::Batch)
+            .chain(input_shape(meta).into_iter().map(Dim::Fixed))
+            .collect::<Vec<_>>(),
         if meta.obs_history == 1 {
             "raw policy observation (layout in the sidecar JSON)"
         } else {

@@ -1,10 +1,10 @@
 //! Reference samples: random inputs for an exported graph and the outputs drdp's own code
-//! computes for them (the expert's `BatchPolicy::act`, `Denoiser::forward`, one DDIM step).
+//! computes for them (the expert's `ExpertPolicy::act_stacked`, `Denoiser::forward`, one DDIM step).
 //! The parity tests and `bench/onnx_parity.py` run the graph on the same inputs and compare.
 use crate::ExportError;
 use drdp_diffusion::policy::{ddim_sample, Sampler};
 use drdp_diffusion::schedule::{Prediction, Schedule, Spacing};
-use drdp_sim::{BatchPolicy, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
+use drdp_sim::{ACTION_DIM, OBS_DIM};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use tch::{Device, Kind, Tensor};
@@ -70,12 +70,9 @@ pub fn expert(dir: &Path, batch: usize, seed: i64) -> Result<Sample, ExportError
             .iter()
             .map(|&d| d as usize),
     );
-    if frames == 1 {
-        policy.act(&obs, &vec![0.0; batch * PRIVILEGED_DIM], &mut act);
-    } else {
-        // Distinct random frames (a fresh `act` would repeat one observation k times).
-        policy.act_stacked(&obs, &mut act);
-    }
+    // On stacked rows, so a history's frames are distinct (a fresh `act` would repeat one
+    // observation k times); with one frame this is `act`.
+    policy.act_stacked(&obs, &mut act);
     Ok(Sample {
         inputs: vec![Named::f32(crate::expert::INPUT, &shape, obs)],
         outputs: vec![Named::f32(crate::expert::OUTPUT, &[batch, ACTION_DIM], act)],

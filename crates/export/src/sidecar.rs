@@ -200,22 +200,19 @@ pub fn expert(meta: &PolicyMeta, env: &SimConfig, out: &Path) -> Sidecar {
             },
         }),
         diffusion: None,
-        usage: if meta.obs_history == 1 {
-            format!(
-                "every {:.0} ms: build the raw observation (layout), run the graph, send the \
-                 action through the action law to the PD loop",
-                env.control.policy_dt_s() * 1e3
-            )
-        } else {
-            format!(
-                "every {:.0} ms: build the raw observation (layout), stack it after the {} \
-                 before it (oldest first; at an episode start, the first observation repeated \
-                 {} times), run the graph, send the action through the action law to the PD loop",
-                env.control.policy_dt_s() * 1e3,
-                meta.obs_history - 1,
-                meta.obs_history
-            )
-        },
+        usage: format!(
+            "every {:.0} ms: build the raw observation (layout), {}run the graph, send the \
+             action through the action law to the PD loop",
+            env.control.policy_dt_s() * 1e3,
+            match meta.obs_history {
+                1 => String::new(),
+                k => format!(
+                    "stack it after the {} before it (oldest first; at an episode start, the \
+                     first observation repeated {k} times), ",
+                    k - 1
+                ),
+            }
+        ),
     }
 }
 

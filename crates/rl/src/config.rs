@@ -107,10 +107,6 @@ impl Default for ExpertConfig {
     }
 }
 
-/// The longest observation history an actor may take (`ppo.obs_history`): 16 frames are
-/// 0.32 s at 50 Hz, beyond which the first layer only grows.
-pub const MAX_OBS_HISTORY: usize = 16;
-
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PpoConfig {
@@ -156,14 +152,10 @@ pub struct PpoConfig {
     /// and command range do not by themselves keep PPO from settling into a lopsided gait.
     pub symmetry_coef: f64,
     /// Frames of its own observation the actor sees, oldest first (`crate::history`; 1: the
-    /// current one only, the paper's actor). The observation has no velocities (SPEC §2), so
-    /// a one-frame actor cannot sense its rotation; the critic keeps its one privileged frame.
-    #[serde(skip_serializing_if = "is_one")]
+    /// current one only, the paper's actor). The observation has no velocities (SPEC §2); the
+    /// critic keeps its one privileged frame.
+    #[serde(skip_serializing_if = "crate::history::is_one_frame")]
     pub obs_history: usize,
-}
-
-fn is_one(v: &usize) -> bool {
-    *v == 1
 }
 
 impl Default for PpoConfig {
@@ -437,11 +429,8 @@ impl ExpertConfig {
                 "must be ≥ 0 (0 turns the mirror loss off)",
             );
         }
-        if !(1..=MAX_OBS_HISTORY).contains(&p.obs_history) {
-            return bad(
-                "ppo.obs_history",
-                &format!("must lie in 1..={MAX_OBS_HISTORY} (1: the current observation only)"),
-            );
+        if let Err(m) = crate::history::check_frames(p.obs_history) {
+            return bad("ppo.obs_history", &m);
         }
         let a = &self.amp;
         if !(0.0..=1.0).contains(&a.task_lerp) {

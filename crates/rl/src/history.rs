@@ -1,15 +1,41 @@
 //! The actor's observation history: per env, the last `frames` policy observations, oldest
 //! first, stacked into one input row of `frames · dim` values.
 //!
-//! Why: SPEC §2's policy observation carries no base velocities (paper §3, after DiffuseLoco),
-//! so a one-frame actor cannot sense how fast it turns or slides — the runs of sessions 13–15
-//! walked forward but never followed a turning or sideways command. A few past frames let
-//! the actor infer its rotation from how gravity and the joints move, while the observation
-//! itself (and the datasets' `observation.state`) stays SPEC's 63 values.
+//! Why: SPEC §2's policy observation carries no base velocities (paper §3, after DiffuseLoco);
+//! a few past frames let the actor infer how it moves from how gravity and the joints change,
+//! while the observation itself (and the datasets' `observation.state`) stays SPEC's 63
+//! values. Measured (BENCHMARKS "Session 16"): one frame already holds the yaw rate on flat
+//! ground (held-out R² 0.91), not on rough terrain (0.36), and 5 or 10 frames add ≤ 0.1; a
+//! 5-frame actor (run R) tracked worse than the 1-frame one and turned no better.
 //!
 //! A fresh episode's history is its first observation repeated (rsl_rl-style history
 //! buffers do the same), so the actor never sees another episode's frames or zeros it was
 //! not trained on. With `frames = 1` the stacked row is the observation itself.
+
+/// The longest history an actor may take (`ppo.obs_history`): 16 frames are 0.32 s at 50 Hz,
+/// beyond which the first layer only grows.
+pub const MAX_FRAMES: usize = 16;
+
+/// Why `frames` is not a valid history length, if it is not.
+pub fn check_frames(frames: usize) -> Result<(), String> {
+    if (1..=MAX_FRAMES).contains(&frames) {
+        Ok(())
+    } else {
+        Err(format!(
+            "is {frames}, must lie in 1..={MAX_FRAMES} (1: the current observation only)"
+        ))
+    }
+}
+
+/// The default history (serde): the current observation only, the paper's actor.
+pub(crate) fn one_frame() -> usize {
+    1
+}
+
+/// Skips writing a one-frame history, so configs and policies read back unchanged.
+pub(crate) fn is_one_frame(frames: &usize) -> bool {
+    *frames == 1
+}
 
 #[derive(Debug, Clone)]
 pub struct ObsHistory {
@@ -33,10 +59,6 @@ impl ObsHistory {
             buf: vec![0.0; envs * frames * dim],
             fresh: vec![true; envs],
         }
-    }
-
-    pub fn frames(&self) -> usize {
-        self.frames
     }
 
     pub fn envs(&self) -> usize {

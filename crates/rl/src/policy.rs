@@ -24,16 +24,11 @@ pub struct PolicyMeta {
     pub env_steps: u64,
     /// Observation frames the actor takes, oldest first (its input is `obs_history · obs_dim`
     /// wide); 1 in policies written before the key existed.
-    #[serde(default = "one_frame", skip_serializing_if = "is_one_frame")]
+    #[serde(
+        default = "crate::history::one_frame",
+        skip_serializing_if = "crate::history::is_one_frame"
+    )]
     pub obs_history: usize,
-}
-
-fn one_frame() -> usize {
-    1
-}
-
-fn is_one_frame(v: &usize) -> bool {
-    *v == 1
 }
 
 impl PolicyMeta {
@@ -62,15 +57,8 @@ pub fn read_policy_meta(dir: &Path) -> Result<(PathBuf, PolicyMeta), CheckpointE
             ),
         ));
     }
-    if !(1..=crate::config::MAX_OBS_HISTORY).contains(&meta.obs_history) {
-        return Err(err(
-            &dir.join("policy.json"),
-            format!(
-                "obs_history is {}, must lie in 1..={}",
-                meta.obs_history,
-                crate::config::MAX_OBS_HISTORY
-            ),
-        ));
+    if let Err(m) = crate::history::check_frames(meta.obs_history) {
+        return Err(err(&dir.join("policy.json"), format!("obs_history {m}")));
     }
     Ok((dir, meta))
 }
