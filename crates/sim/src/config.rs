@@ -4,6 +4,7 @@
 //!
 //! Unknown keys are rejected, and `validate()` names the key of any out-of-range value.
 use crate::error::{config_err, Result, SimError};
+use crate::rewards::TrackingKernel;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -611,6 +612,22 @@ pub struct RewardConfig {
     /// make the policy turn.
     #[serde(skip_serializing_if = "is_default")]
     pub tracking_filter_s: f64,
+    /// The two tracking terms' kernel: `exponential` (the default, paper eq. 1) or `gaussian`
+    /// (legged_gym's exp(−e²/σ)). Added (run T, BENCHMARKS "Session 17") because under
+    /// exp(−e) standing still under a turn-in-place command loses little of the yaw term
+    /// while the stepping it takes to turn costs the linear term.
+    #[serde(skip_serializing_if = "is_default")]
+    pub tracking_kernel: TrackingKernel,
+    /// σ of the `gaussian` kernel, in (m/s)² or (rad/s)² (legged_gym: 0.25); unused by
+    /// `exponential`.
+    #[serde(skip_serializing_if = "is_default_sigma")]
+    pub tracking_sigma: f64,
+}
+
+const LEGGED_GYM_TRACKING_SIGMA: f64 = 0.25;
+
+fn is_default_sigma(x: &f64) -> bool {
+    *x == LEGGED_GYM_TRACKING_SIGMA
 }
 
 impl Default for RewardConfig {
@@ -628,13 +645,16 @@ impl Default for RewardConfig {
             feet_air_time_target_s: 0.5,
             feet_air_time_when_turning: false,
             tracking_filter_s: 0.0,
+            tracking_kernel: TrackingKernel::Exponential,
+            tracking_sigma: LEGGED_GYM_TRACKING_SIGMA,
         }
     }
 }
 
 impl RewardConfig {
     fn validate(&self) -> Result<()> {
-        non_negative("rewards.tracking_filter_s", self.tracking_filter_s)
+        non_negative("rewards.tracking_filter_s", self.tracking_filter_s)?;
+        positive("rewards.tracking_sigma", self.tracking_sigma)
     }
 }
 
@@ -1191,6 +1211,14 @@ mod tests {
             (
                 "[rewards]\ntracking_filter_s = -0.1\n",
                 "rewards.tracking_filter_s",
+            ),
+            (
+                "[rewards]\ntracking_sigma = 0\n",
+                "rewards.tracking_sigma",
+            ),
+            (
+                "[rewards]\ntracking_kernel = \"laplace\"\n",
+                "tracking_kernel",
             ),
             (
                 "[randomization.terrain]\ntile_size_m = -8.0\n",

@@ -523,9 +523,19 @@ impl H1Env {
         let g = rotate_inverse(&r, &[0.0, 0.0, -1.0]);
         let terms = RewardTerms {
             tracking_lin_vel: w.tracking_lin_vel
-                * rewards::lin_vel_tracking([self.command[0], self.command[1]], [tv[0], tv[1]]),
+                * rewards::lin_vel_tracking(
+                    w.tracking_kernel,
+                    w.tracking_sigma,
+                    [self.command[0], self.command[1]],
+                    [tv[0], tv[1]],
+                ),
             tracking_ang_vel: w.tracking_ang_vel
-                * rewards::ang_vel_tracking(self.command[2], tv[2]),
+                * rewards::ang_vel_tracking(
+                    w.tracking_kernel,
+                    w.tracking_sigma,
+                    self.command[2],
+                    tv[2],
+                ),
             dof_pos_limits: w.dof_pos_limits
                 * rewards::dof_pos_limit_violation(
                     q,

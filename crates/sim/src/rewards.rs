@@ -1,6 +1,8 @@
 //! Task and regularization reward terms (SPEC §3), as pure functions of the state. Each term
 //! is returned separately so trainers can log them; `env` weights and sums them.
 
+use serde::{Deserialize, Serialize};
+
 /// One step's reward terms, weighted, by name. The first six are SPEC §3's; `action_rate` and
 /// `feet_air_time` are borrowed from legged_gym (SPEC §3 allows public recipes when the expert
 /// does not learn) and weigh 0 by default. The two tracking terms are the task reward (which
@@ -91,15 +93,44 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
     }
 }
 
-/// exp(−‖v̂_xy − v_xy‖): paper eq. 1, linear part (unweighted).
-pub fn lin_vel_tracking(cmd_xy: [f64; 2], vel_xy: [f64; 2]) -> f64 {
-    let (dx, dy) = (cmd_xy[0] - vel_xy[0], cmd_xy[1] - vel_xy[1]);
-    (-(dx * dx + dy * dy).sqrt()).exp()
+/// How a tracking term turns a velocity error e into a reward in (0, 1].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TrackingKernel {
+    /// exp(−e): paper eq. 1. Its slope is steepest at e = 0, so small errors cost the most per
+    /// m/s: a stepping-in-place wobble of 0.15 m/s loses 14 % of the linear term.
+    #[default]
+    Exponential,
+    /// exp(−e²/σ) with σ = `rewards.tracking_sigma`: legged_gym's kernel (σ 0.25). Flat near
+    /// e = 0 (the same wobble loses 9 % at σ 0.25) and steeper at errors of a command's size,
+    /// so standing still under a turn or sideways command pays less than with `exponential`.
+    Gaussian,
 }
 
-/// exp(−|ω̂ − ω|): paper eq. 1, yaw part (unweighted).
-pub fn ang_vel_tracking(cmd_yaw: f64, yaw_rate: f64) -> f64 {
-    (-(cmd_yaw - yaw_rate).abs()).exp()
+impl TrackingKernel {
+    /// The kernel at error `e` ≥ 0.
+    pub fn eval(self, e: f64, sigma: f64) -> f64 {
+        match self {
+            TrackingKernel::Exponential => (-e).exp(),
+            TrackingKernel::Gaussian => (-e * e / sigma).exp(),
+        }
+    }
+}
+
+/// kernel(‖v̂_xy − v_xy‖): paper eq. 1, linear part (unweighted).
+pub fn lin_vel_tracking(
+    kernel: TrackingKernel,
+    sigma: f64,
+    cmd_xy: [f64; 2],
+    vel_xy: [f64; 2],
+) -> f64 {
+    let (dx, dy) = (cmd_xy[0] - vel_xy[0], cmd_xy[1] - vel_xy[1]);
+    kernel.eval((dx * dx + dy * dy).sqrt(), sigma)
+}
+
+/// kernel(|ω̂ − ω|): paper eq. 1, yaw part (unweighted).
+pub fn ang_vel_tracking(kernel: TrackingKernel, sigma: f64, cmd_yaw: f64, yaw_rate: f64) -> f64 {
+    kernel.eval((cmd_yaw - yaw_rate).abs(), sigma)
 }
 
 /// Σ distance beyond the soft joint limits (rad); soft limits shrink each range about its
@@ -149,10 +180,28 @@ mod tests {
 
     #[test]
     fn tracking_is_one_when_exact_and_decays() {
-        assert_eq!(lin_vel_tracking([0.5, 0.1], [0.5, 0.1]), 1.0);
-        assert!((lin_vel_tracking([1.0, 0.0], [0.0, 0.0]) - (-1.0f64).exp()).abs() < 1e-12);
-        assert!((lin_vel_tracking([0.3, 0.4], [0.0, 0.0]) - (-0.5f64).exp()).abs() < 1e-12);
-        assert!((ang_vel_tracking(1.0, -1.0) - (-2.0f64).exp()).abs() < 1e-12);
+        let k = TrackingKernel::Exponential;
+        assert_eq!(lin_vel_tracking(k, 0.25, [0.5, 0.1], [0.5, 0.1]), 1.0);
+        let e1 = lin_vel_tracking(k, 0.25, [1.0, 0.0], [0.0, 0.0]);
+        assert!((e1 - (-1.0f64).exp()).abs() < 1e-12);
+        let e2 = lin_vel_tracking(k, 0.25, [0.3, 0.4], [0.0, 0.0]);
+        assert!((e2 - (-0.5f64).exp()).abs() < 1e-12);
+        assert!((ang_vel_tracking(k, 0.25, 1.0, -1.0) - (-2.0f64).exp()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn gaussian_kernel_is_flat_near_zero_and_divides_by_sigma() {
+        let g = TrackingKernel::Gaussian;
+        assert_eq!(ang_vel_tracking(g, 0.25, 0.5, 0.5), 1.0);
+        // ‖(0.3, 0.4)‖ = 0.5: exp(−0.25 / 0.25) = e⁻¹.
+        let v = lin_vel_tracking(g, 0.25, [0.3, 0.4], [0.0, 0.0]);
+        assert!((v - (-1.0f64).exp()).abs() < 1e-12, "{v}");
+        assert!((ang_vel_tracking(g, 0.5, 1.0, 0.0) - (-2.0f64).exp()).abs() < 1e-12);
+        // The point of the option: a 0.15 m/s wobble costs less than under exp(−e), and
+        // standing still under a 0.5 rad/s turn pays less.
+        let e = TrackingKernel::Exponential;
+        assert!(g.eval(0.15, 0.25) > e.eval(0.15, 0.25));
+        assert!(g.eval(0.5, 0.25) < e.eval(0.5, 0.25));
     }
 
     #[test]

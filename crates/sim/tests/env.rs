@@ -2,6 +2,7 @@
 //! randomization ranges, scale, terrain queries, determinism, config errors.
 use drdp_sim::config::{Family, Range};
 use drdp_sim::model::{self, Ground, H1Layout};
+use drdp_sim::rewards::TrackingKernel::{self, Exponential as Exp, Gaussian as Gauss};
 use drdp_sim::*;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -563,12 +564,20 @@ fn terrain_contacts_keep_the_chosen_geoms_off_the_terrain() {
 }
 
 /// The tracking terms against the base velocities, low-passed by hand: with
-/// `rewards.tracking_filter_s` they follow the filtered ones, without it the instantaneous.
-fn tracking_terms_follow(filter_s: f64) -> (f64, f64) {
+/// `rewards.tracking_filter_s` they follow the filtered ones, without it the instantaneous;
+/// the env scores errors with `kernel` (σ 0.3, off the default so that σ is seen to be used)
+/// and the hand-made terms with `by_hand`.
+fn tracking_terms_follow(
+    filter_s: f64,
+    kernel: TrackingKernel,
+    by_hand: TrackingKernel,
+) -> (f64, f64) {
     let mut cfg = config(&[]);
     cfg.rewards.tracking_lin_vel = 1.0;
     cfg.rewards.tracking_ang_vel = 1.0;
     cfg.rewards.tracking_filter_s = filter_s;
+    cfg.rewards.tracking_kernel = kernel;
+    cfg.rewards.tracking_sigma = 0.3;
     let dt = cfg.control.policy_dt_s();
     let mut env = H1Env::new(shared(cfg), 3, 0);
     let planar = |env: &H1Env| {
@@ -600,8 +609,12 @@ fn tracking_terms_follow(filter_s: f64) -> (f64, f64) {
             f[k] += alpha * (v[k] - f[k]);
         }
         let c = env.command();
-        let lin = |u: [f64; 3]| (-((c[0] - u[0]).powi(2) + (c[1] - u[1]).powi(2)).sqrt()).exp();
-        let ang = |u: [f64; 3]| (-(c[2] - u[2]).abs()).exp();
+        let k = |e: f64| match by_hand {
+            TrackingKernel::Exponential => (-e).exp(),
+            TrackingKernel::Gaussian => (-e * e / 0.3).exp(),
+        };
+        let lin = |u: [f64; 3]| k(((c[0] - u[0]).powi(2) + (c[1] - u[1]).powi(2)).sqrt());
+        let ang = |u: [f64; 3]| k((c[2] - u[2]).abs());
         let (tl, ta) = (
             r.terms.tracking_lin_vel as f64,
             r.terms.tracking_ang_vel as f64,
@@ -614,13 +627,25 @@ fn tracking_terms_follow(filter_s: f64) -> (f64, f64) {
 
 #[test]
 fn tracking_filter_low_passes_the_velocities_the_tracking_terms_see() {
-    let (err, gap) = tracking_terms_follow(0.3);
+    let (err, gap) = tracking_terms_follow(0.3, Exp, Exp);
     assert!(err < 1e-5, "terms off the filtered velocities by {err}");
     assert!(
         gap > 0.05,
         "filtered yaw term within {gap} of the instantaneous one"
     );
     // Off (the default): the instantaneous velocities, as paper eq. 1.
-    let (err, gap) = tracking_terms_follow(0.0);
+    let (err, gap) = tracking_terms_follow(0.0, Exp, Exp);
     assert!(err < 1e-5 && gap < 1e-5, "{err} {gap}");
+}
+
+#[test]
+fn gaussian_tracking_kernel_scores_the_error_squared_over_sigma() {
+    let (err, _) = tracking_terms_follow(0.0, Gauss, Gauss);
+    assert!(err < 1e-5, "terms off exp(−e²/σ) by {err}");
+    // And the kernel is in use: exp(−e) of the same steps' errors is not what the env paid.
+    let (off, _) = tracking_terms_follow(0.0, Gauss, Exp);
+    assert!(
+        off > 0.01,
+        "the gaussian run's terms match exp(−e) within {off}"
+    );
 }
