@@ -19,6 +19,37 @@ pub struct MotionLibrary {
     cumulative: Vec<f64>,
     /// Per clip, per frame: the AMP features (row-major, `AMP_FEATURE_DIM` per frame).
     features: Vec<Vec<f32>>,
+    /// Per clip, per frame: the command the clip follows there (`frame_command`).
+    commands: Vec<Vec<[f64; 3]>>,
+}
+
+/// Half-width of the window `frame_command` averages over: about one step, so a gait's
+/// sway within a stride averages out while a figure-8's changing turn is still followed.
+const COMMAND_WINDOW_S: f64 = 0.5;
+
+/// The velocity command a clip follows around frame `f`: its root velocity in its own heading
+/// frame (vx, vy) and its yaw rate (world z of the body angular velocity), averaged over
+/// ±`COMMAND_WINDOW_S`.
+pub fn frame_command(clip: &Clip, f: usize) -> [f64; 3] {
+    let half = (COMMAND_WINDOW_S * clip.fps).round() as usize;
+    let (lo, hi) = (f.saturating_sub(half), (f + half).min(clip.frames() - 1));
+    let mut sum = [0.0; 3];
+    for i in lo..=hi {
+        let q = clip.root_quat[i];
+        let v = clip.root_lin_vel[i];
+        let (s, c) = (-yaw(&q)).sin_cos();
+        let w = clip.root_ang_vel[i];
+        // z row of the body-to-world rotation of q = (w, x, y, z).
+        let rz = [
+            2.0 * (q[1] * q[3] - q[0] * q[2]),
+            2.0 * (q[2] * q[3] + q[0] * q[1]),
+            1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]),
+        ];
+        sum[0] += c * v[0] - s * v[1];
+        sum[1] += s * v[0] + c * v[1];
+        sum[2] += rz[0] * w[0] + rz[1] * w[1] + rz[2] * w[2];
+    }
+    sum.map(|x| x / (hi - lo + 1) as f64)
 }
 
 impl MotionLibrary {
@@ -84,10 +115,15 @@ impl MotionLibrary {
                 f
             })
             .collect();
+        let commands = clips
+            .iter()
+            .map(|c| (0..c.frames()).map(|f| frame_command(c, f)).collect())
+            .collect();
         Ok(MotionLibrary {
             clips,
             cumulative,
             features,
+            commands,
         })
     }
 
@@ -150,6 +186,7 @@ impl InitStateSource for MotionLibrary {
             joint_vel: clip.joint_vel[f],
             source: clip.name.clone(),
             frame: f,
+            command: Some(self.commands[c][f]),
         }
     }
 }

@@ -433,3 +433,34 @@ fn the_fast_forward_clip_matches_a_fresh_synthesis_from_its_parameters() {
         shipped.mean_root_speed()
     );
 }
+
+#[test]
+fn frame_commands_are_the_commands_the_clips_were_synthesized_for() {
+    // GaitParams::default(): 0.8 m/s, 10 s clips; figure 8 turns 2π/5 rad/s in its first half.
+    let v = 0.8;
+    let expected = [
+        ("walk_forward", [v, 0.0, 0.0]),
+        ("walk_backward", [-0.6 * v, 0.0, 0.0]),
+        ("walk_sideways_left", [0.0, 0.4 * v, 0.0]),
+        ("walk_sideways_right", [0.0, -0.4 * v, 0.0]),
+        ("turn_in_place_left", [0.0, 0.0, 0.8]),
+        ("turn_in_place_right", [0.0, 0.0, -0.8]),
+        ("circle_left", [0.75 * v, 0.0, 0.5]),
+        ("figure_8", [0.5 * v, 0.0, 2.0 * std::f64::consts::PI / 5.0]),
+        ("stand", [0.0; 3]),
+    ];
+    for (name, want) in expected {
+        let (clip, _) = reference_set()
+            .iter()
+            .find(|(c, _)| c.name == name)
+            .unwrap_or_else(|| panic!("no clip {name}"));
+        // A quarter in: past the start ramp, in the figure 8's first loop.
+        let got = library::frame_command(clip, clip.frames() / 4);
+        for k in 0..3 {
+            assert!(
+                (got[k] - want[k]).abs() < 0.08,
+                "{name}: command {got:?}, synthesized for {want:?}"
+            );
+        }
+    }
+}

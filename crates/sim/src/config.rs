@@ -486,6 +486,13 @@ pub struct CommandConfig {
     /// uniform); not written when 0, so older configs read back unchanged.
     #[serde(skip_serializing_if = "is_default")]
     pub axis_zero_fraction: f64,
+    /// Probability that an episode started from a reference clip (reference-state init)
+    /// gets, until its first resampling, the command that clip follows at that frame instead
+    /// of a drawn one: the policy then starts some episodes mid-turn or mid-sidestep with the
+    /// command that asks for just that. Default 0 (SPEC §2: commands drawn independently of
+    /// the start); not written when 0.
+    #[serde(skip_serializing_if = "is_default")]
+    pub reference_command_fraction: f64,
 }
 
 impl Default for CommandConfig {
@@ -497,6 +504,7 @@ impl Default for CommandConfig {
             resample_interval_s: 10.0,
             standing_fraction: 0.0,
             axis_zero_fraction: 0.0,
+            reference_command_fraction: 0.0,
         }
     }
 }
@@ -516,6 +524,12 @@ impl CommandConfig {
         if !(0.0..=1.0).contains(&self.axis_zero_fraction) {
             return Err(config_err(
                 "commands.axis_zero_fraction",
+                "must lie in [0, 1]",
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.reference_command_fraction) {
+            return Err(config_err(
+                "commands.reference_command_fraction",
                 "must lie in [0, 1]",
             ));
         }
@@ -1213,9 +1227,10 @@ mod tests {
                 "rewards.tracking_filter_s",
             ),
             (
-                "[rewards]\ntracking_sigma = 0\n",
-                "rewards.tracking_sigma",
+                "[commands]\nreference_command_fraction = -0.2\n",
+                "commands.reference_command_fraction",
             ),
+            ("[rewards]\ntracking_sigma = 0\n", "rewards.tracking_sigma"),
             (
                 "[rewards]\ntracking_kernel = \"laplace\"\n",
                 "tracking_kernel",

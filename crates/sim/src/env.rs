@@ -235,13 +235,20 @@ impl H1Env {
             self.torque_limit[j] = layout.torque_limits[j] * k4;
         }
 
-        self.place_initial_state();
+        let reference_command = self.place_initial_state();
 
         self.step = 0;
         self.last_action = [0.0; NUM_JOINTS];
         self.feet_air_time = [0.0; 2];
         self.feet_contact = self.feet_touching_ground();
         self.resample_command();
+        // Drawn only when on (the random streams of other configs stay as they were).
+        let p = cfg.commands.reference_command_fraction;
+        if let (true, Some(command)) = (p > 0.0, reference_command) {
+            if self.rng.random_bool(p) {
+                self.command = command;
+            }
+        }
         let qvel = self.data.qvel();
         for j in 0..NUM_JOINTS {
             self.last_dof_vel[j] = qvel[QVEL_JOINTS + j];
@@ -249,7 +256,9 @@ impl H1Env {
         self.tracked_velocity = self.base_velocity_planar();
     }
 
-    fn place_initial_state(&mut self) {
+    /// Places the robot in its start state; returns the command that start follows, if its
+    /// source knows one.
+    fn place_initial_state(&mut self) -> Option<[f64; 3]> {
         let shared = Arc::clone(&self.shared);
         let cfg = &shared.cfg;
         let init_cfg = &cfg.randomization.init_state;
@@ -329,6 +338,7 @@ impl H1Env {
         self.data.qpos_mut()[2] += lift + 0.001;
         self.data.forward();
         self.q_des = cfg.control.default_joint_pos_rad;
+        start.command
     }
 
     fn resample_command(&mut self) {

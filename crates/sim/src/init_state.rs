@@ -18,6 +18,10 @@ pub struct InitState {
     /// Name of the clip (or `default-pose`) and frame index, for the episode metadata.
     pub source: String,
     pub frame: usize,
+    /// The velocity command the start is in the middle of following (base frame: vx, vy m/s,
+    /// yaw rate rad/s), for `commands.reference_command_fraction`; `None` when the source
+    /// knows none (the default pose).
+    pub command: Option<[f64; 3]>,
 }
 
 /// Supplies reference states for reference-state init (RSI).
@@ -40,6 +44,7 @@ impl InitStateSource for DefaultPose {
             joint_vel: [0.0; NUM_JOINTS],
             source: "default-pose".into(),
             frame: 0,
+            command: None,
         }
     }
 }

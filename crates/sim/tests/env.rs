@@ -649,3 +649,61 @@ fn gaussian_tracking_kernel_scores_the_error_squared_over_sigma() {
         "the gaussian run's terms match exp(−e) within {off}"
     );
 }
+
+/// A reference-state source that starts every episode in the default pose but says it is in
+/// the middle of following `command` (as a clip library's frame does).
+struct PoseWithCommand(Option<[f64; 3]>);
+
+impl init_state::InitStateSource for PoseWithCommand {
+    fn sample(&self, rng: &mut ChaCha8Rng) -> init_state::InitState {
+        let pose = SimConfig::default().control.default_joint_pos_rad;
+        let default = init_state::DefaultPose { joint_pos: pose };
+        let mut s = init_state::InitStateSource::sample(&default, rng);
+        s.command = self.0;
+        s
+    }
+}
+
+/// The first command of each of `episodes` episodes of env 0, with the start source saying
+/// `start_command`, at `commands.reference_command_fraction = fraction`.
+fn first_commands(
+    start_command: Option<[f64; 3]>,
+    fraction: f64,
+    episodes: usize,
+) -> Vec<[f64; 3]> {
+    let mut cfg = config(&[Family::InitState]);
+    cfg.commands.reference_command_fraction = fraction;
+    let s = EnvShared::with_init_source(
+        cfg,
+        &default_assets_dir(),
+        Some(Arc::new(PoseWithCommand(start_command))),
+    )
+    .unwrap();
+    let mut env = H1Env::new(s, 4, 0);
+    (0..episodes)
+        .map(|_| {
+            let c = env.command();
+            env.reset();
+            c
+        })
+        .collect()
+}
+
+#[test]
+fn reference_command_fraction_hands_a_clip_start_its_own_command() {
+    let clip = [0.1, -0.2, 0.7];
+    // Always: every episode starts on the clip's command.
+    assert!(first_commands(Some(clip), 1.0, 6)
+        .iter()
+        .all(|c| *c == clip));
+    // Never (the default): the drawn commands, exactly as from a source that knows none.
+    let drawn = first_commands(None, 0.0, 20);
+    assert_eq!(first_commands(Some(clip), 0.0, 20), drawn);
+    assert!(drawn.iter().all(|c| *c != clip));
+    // Half: some episodes on each (20 episodes: all one way has probability 2·2⁻²⁰).
+    let half = first_commands(Some(clip), 0.5, 20);
+    let matched = half.iter().filter(|c| **c == clip).count();
+    assert!(0 < matched && matched < 20, "{matched} of 20 matched");
+    // A start with no command of its own keeps the drawn one whatever the fraction.
+    assert!(first_commands(None, 1.0, 6).iter().all(|c| *c != clip));
+}
