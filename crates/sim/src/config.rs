@@ -489,8 +489,9 @@ pub struct CommandConfig {
     /// Probability that an episode started from a reference clip (reference-state init)
     /// gets, until its first resampling, the command that clip follows at that frame instead
     /// of a drawn one: the policy then starts some episodes mid-turn or mid-sidestep with the
-    /// command that asks for just that. Default 0 (SPEC §2: commands drawn independently of
-    /// the start); not written when 0.
+    /// command that asks for just that. The clip's command is used as it is, not clipped to
+    /// the command ranges. Default 0 (SPEC §2: commands drawn independently of the start);
+    /// not written when 0.
     #[serde(skip_serializing_if = "is_default")]
     pub reference_command_fraction: f64,
 }
@@ -627,9 +628,10 @@ pub struct RewardConfig {
     #[serde(skip_serializing_if = "is_default")]
     pub tracking_filter_s: f64,
     /// The two tracking terms' kernel: `exponential` (the default, paper eq. 1) or `gaussian`
-    /// (legged_gym's exp(−e²/σ)). Added (run T, BENCHMARKS "Session 17") because under
-    /// exp(−e) standing still under a turn-in-place command loses little of the yaw term
-    /// while the stepping it takes to turn costs the linear term.
+    /// (legged_gym's exp(−e²/σ)). Added because under exp(−e) standing still under a
+    /// turn-in-place command keeps much of the yaw term while the stepping it takes to turn
+    /// costs the linear term; in the turn probe (BENCHMARKS "Session 17") neither kernel
+    /// turned in place by iteration 400, and the gaussian one learned to stand later.
     #[serde(skip_serializing_if = "is_default")]
     pub tracking_kernel: TrackingKernel,
     /// σ of the `gaussian` kernel, in (m/s)² or (rad/s)² (legged_gym: 0.25); unused by
