@@ -5,7 +5,7 @@ use crate::amp::{amp_features, AMP_FEATURE_DIM};
 use crate::clip::Clip;
 use crate::error::{MotionError, Result};
 use drdp_sim::init_state::{InitState, InitStateSource};
-use drdp_sim::math::{quat_from_yaw, quat_mul, yaw};
+use drdp_sim::math::{quat_from_yaw, quat_mul, quat_to_mat, yaw};
 use drdp_sim::model::{build_model, Ground, H1Layout};
 use drdp_sim::SimConfig;
 use mujoco_rs::prelude::*;
@@ -36,20 +36,19 @@ pub fn frame_command(clip: &Clip, f: usize) -> [f64; 3] {
     let mut sum = [0.0; 3];
     for i in lo..=hi {
         let q = clip.root_quat[i];
-        let v = clip.root_lin_vel[i];
-        let (s, c) = (-yaw(&q)).sin_cos();
-        let w = clip.root_ang_vel[i];
-        // z row of the body-to-world rotation of q = (w, x, y, z).
-        let rz = [
-            2.0 * (q[1] * q[3] - q[0] * q[2]),
-            2.0 * (q[2] * q[3] + q[0] * q[1]),
-            1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]),
-        ];
-        sum[0] += c * v[0] - s * v[1];
-        sum[1] += s * v[0] + c * v[1];
+        let v = in_heading_frame(&q, &clip.root_lin_vel[i]);
+        let (w, rz) = (clip.root_ang_vel[i], quat_to_mat(&q)[2]);
+        sum[0] += v[0];
+        sum[1] += v[1];
         sum[2] += rz[0] * w[0] + rz[1] * w[1] + rz[2] * w[2];
     }
     sum.map(|x| x / (hi - lo + 1) as f64)
+}
+
+/// A world-frame vector in the heading frame of orientation `q` (rotated by −yaw about z).
+fn in_heading_frame(q: &[f64; 4], v: &[f64; 3]) -> [f64; 3] {
+    let (s, c) = (-yaw(q)).sin_cos();
+    [c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]]
 }
 
 impl MotionLibrary {
@@ -176,11 +175,9 @@ impl InitStateSource for MotionLibrary {
         let f = rng.random_range(0..clip.frames());
         let q = clip.root_quat[f];
         let unyaw = quat_from_yaw(-yaw(&q));
-        let v = clip.root_lin_vel[f];
-        let (s, co) = (-yaw(&q)).sin_cos();
         InitState {
             root_quat: quat_mul(&unyaw, &q),
-            root_lin_vel: [co * v[0] - s * v[1], s * v[0] + co * v[1], v[2]],
+            root_lin_vel: in_heading_frame(&q, &clip.root_lin_vel[f]),
             root_ang_vel: clip.root_ang_vel[f],
             joint_pos: clip.joint_pos[f],
             joint_vel: clip.joint_vel[f],

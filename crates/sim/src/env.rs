@@ -244,7 +244,7 @@ impl H1Env {
         self.resample_command();
         // Drawn only when on (the random streams of other configs stay as they were).
         let p = cfg.commands.reference_command_fraction;
-        if let (true, Some(command)) = (p > 0.0, reference_command) {
+        if let Some(command) = reference_command.filter(|_| p > 0.0) {
             if self.rng.random_bool(p) {
                 self.command = command;
             }
