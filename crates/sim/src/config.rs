@@ -4,7 +4,7 @@
 //!
 //! Unknown keys are rejected, and `validate()` names the key of any out-of-range value.
 use crate::error::{config_err, Result, SimError};
-use crate::rewards::TrackingKernel;
+use crate::rewards::{FeetAirTimeRule, TrackingKernel};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -620,6 +620,12 @@ pub struct RewardConfig {
     /// ‖v̂_xy‖ ≤ 0.1); legged_gym pays it only for a linear command (default false).
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub feet_air_time_when_turning: bool,
+    /// How swing and stance times become the air-time term: `legged-gym` (the default:
+    /// air time − target at each touch-down) or `positive-biped` (Isaac Lab's H1 rule: every
+    /// step in single stance pays min(stance time, swing time) capped at the target, so
+    /// weight it per control step — Isaac Lab: 0.25 beside a linear-tracking weight of 1).
+    #[serde(skip_serializing_if = "is_default")]
+    pub feet_air_time_rule: FeetAirTimeRule,
     /// Time constant (s) of a first-order low-pass on the base velocities the two tracking
     /// terms compare with the command; 0 (the default, paper eq. 1): the instantaneous ones.
     /// Tried (run P, BENCHMARKS "Session 15") because the instantaneous yaw term pays less in
@@ -660,6 +666,7 @@ impl Default for RewardConfig {
             feet_air_time: 0.0,
             feet_air_time_target_s: 0.5,
             feet_air_time_when_turning: false,
+            feet_air_time_rule: FeetAirTimeRule::LeggedGym,
             tracking_filter_s: 0.0,
             tracking_kernel: TrackingKernel::Exponential,
             tracking_sigma: LEGGED_GYM_TRACKING_SIGMA,
@@ -1185,6 +1192,18 @@ mod tests {
     }
 
     #[test]
+    fn the_air_time_rule_is_written_only_when_not_legged_gym() {
+        let on = check_late_key(
+            &["feet_air_time_rule"],
+            "[rewards]\nfeet_air_time_rule = \"positive-biped\"\n",
+        );
+        assert_eq!(
+            on.rewards.feet_air_time_rule,
+            FeetAirTimeRule::PositiveBiped
+        );
+    }
+
+    #[test]
     fn the_tracking_filter_is_checked_and_written_only_when_on() {
         let on = check_late_key(
             &["tracking_filter_s"],
@@ -1236,6 +1255,10 @@ mod tests {
             (
                 "[rewards]\ntracking_kernel = \"laplace\"\n",
                 "tracking_kernel",
+            ),
+            (
+                "[rewards]\nfeet_air_time_rule = \"quadruped\"\n",
+                "feet_air_time_rule",
             ),
             (
                 "[randomization.terrain]\ntile_size_m = -8.0\n",

@@ -9,7 +9,7 @@ use crate::math::{quat_from_yaw, quat_mul, quat_to_mat, roll_pitch, rotate_inver
 use crate::model::{build_model, Ground, H1Layout, H1Model, NUM_JOINTS, QPOS_JOINTS, QVEL_JOINTS};
 use crate::obs_layout::{ObsLayout, PrivilegedLayout};
 use crate::randomization::{EpisodeParams, InitStateParams, Kick};
-use crate::rewards::{self, RewardTerms};
+use crate::rewards::{self, FeetAirTimeRule, RewardTerms};
 use crate::seeds::stream_seed;
 use crate::terrain::Heightmap;
 use mujoco_rs::prelude::*;
@@ -115,6 +115,8 @@ pub struct H1Env {
     last_dof_vel: [f64; NUM_JOINTS],
     /// Seconds each foot (left, right) has been off the ground, and its contact last step.
     feet_air_time: [f64; 2],
+    /// Time each foot has been on the ground (the `positive-biped` air-time rule).
+    feet_contact_time: [f64; 2],
     feet_contact: [bool; 2],
     /// ‖a_t − a_{t−1}‖² and the air-time term of the step being evaluated.
     step_action_rate: f64,
@@ -170,6 +172,7 @@ impl H1Env {
             last_action: [0.0; NUM_JOINTS],
             last_dof_vel: [0.0; NUM_JOINTS],
             feet_air_time: [0.0; 2],
+            feet_contact_time: [0.0; 2],
             feet_contact: [true; 2],
             step_action_rate: 0.0,
             step_air_time: 0.0,
@@ -240,6 +243,7 @@ impl H1Env {
         self.step = 0;
         self.last_action = [0.0; NUM_JOINTS];
         self.feet_air_time = [0.0; 2];
+        self.feet_contact_time = [0.0; 2];
         self.feet_contact = self.feet_touching_ground();
         self.resample_command();
         // Drawn only when on (the random streams of other configs stay as they were).
@@ -427,13 +431,33 @@ impl H1Env {
                 self.feet_air_time[f] += dt;
                 first[f] = contact[f] && !self.feet_contact[f];
             }
-            self.step_air_time = rewards::feet_air_time(
-                first,
-                self.feet_air_time,
-                self.shared.cfg.rewards.feet_air_time_target_s,
-                self.command,
-                self.shared.cfg.rewards.feet_air_time_when_turning,
-            );
+            let w = &self.shared.cfg.rewards;
+            self.step_air_time = match w.feet_air_time_rule {
+                FeetAirTimeRule::LeggedGym => rewards::feet_air_time(
+                    first,
+                    self.feet_air_time,
+                    w.feet_air_time_target_s,
+                    self.command,
+                    w.feet_air_time_when_turning,
+                ),
+                FeetAirTimeRule::PositiveBiped => {
+                    for f in 0..2 {
+                        self.feet_contact_time[f] = if contact[f] {
+                            self.feet_contact_time[f] + dt
+                        } else {
+                            0.0
+                        };
+                    }
+                    rewards::feet_air_time_positive_biped(
+                        contact,
+                        self.feet_air_time,
+                        self.feet_contact_time,
+                        w.feet_air_time_target_s,
+                        self.command,
+                        w.feet_air_time_when_turning,
+                    )
+                }
+            };
             for f in 0..2 {
                 if contact[f] {
                     self.feet_air_time[f] = 0.0;

@@ -174,9 +174,89 @@ pub fn feet_air_time(
         .sum()
 }
 
+/// Which rule turns the feet's swing and stance times into the air-time term.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FeetAirTimeRule {
+    /// legged_gym: (air time − target) at each touch-down. A step shorter than the target
+    /// costs, so the first shuffling steps of a policy that stands are punished.
+    #[default]
+    LeggedGym,
+    /// Isaac Lab's `feet_air_time_positive_biped` (its H1 velocity task): every control step
+    /// in single stance pays min(stance foot's contact time, swing foot's air time), capped at
+    /// the target; double stance and flight pay nothing. Never negative, so lifting one foot
+    /// pays at once.
+    PositiveBiped,
+}
+
+/// Isaac Lab's positive biped air-time term: in single stance, the time both feet have been
+/// in their current mode (the smaller), capped at `target_s`; 0 otherwise and while the
+/// command asks to stand (the same gate as `feet_air_time`).
+pub fn feet_air_time_positive_biped(
+    contact: [bool; 2],
+    air_time_s: [f64; 2],
+    contact_time_s: [f64; 2],
+    target_s: f64,
+    command: [f64; 3],
+    when_turning: bool,
+) -> f64 {
+    let walking = command[0].hypot(command[1]) > 0.1;
+    let turning = when_turning && command[2].abs() > 0.1;
+    if !(walking || turning) || contact[0] == contact[1] {
+        return 0.0;
+    }
+    let in_mode = |f: usize| {
+        if contact[f] {
+            contact_time_s[f]
+        } else {
+            air_time_s[f]
+        }
+    };
+    in_mode(0).min(in_mode(1)).min(target_s)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn positive_biped_air_time_pays_single_stance_only_capped() {
+        let walk = [0.5, 0.0, 0.0];
+        let f = feet_air_time_positive_biped;
+        // Left in stance 0.3 s, right swinging 0.1 s: the smaller, 0.1.
+        assert_eq!(
+            f([true, false], [0.0, 0.1], [0.3, 0.0], 0.4, walk, false),
+            0.1
+        );
+        // Both long: capped at the target.
+        assert_eq!(
+            f([false, true], [0.7, 0.0], [0.0, 0.9], 0.4, walk, false),
+            0.4
+        );
+        // Double stance and flight pay nothing.
+        assert_eq!(
+            f([true, true], [0.0, 0.0], [0.3, 0.3], 0.4, walk, false),
+            0.0
+        );
+        assert_eq!(
+            f([false, false], [0.2, 0.2], [0.0, 0.0], 0.4, walk, false),
+            0.0
+        );
+        // A stand command pays nothing; a turn in place only with `when_turning`.
+        let turn = [0.0, 0.0, 0.5];
+        assert_eq!(
+            f([true, false], [0.0, 0.2], [0.3, 0.0], 0.4, [0.0; 3], true),
+            0.0
+        );
+        assert_eq!(
+            f([true, false], [0.0, 0.2], [0.3, 0.0], 0.4, turn, false),
+            0.0
+        );
+        assert_eq!(
+            f([true, false], [0.0, 0.2], [0.3, 0.0], 0.4, turn, true),
+            0.2
+        );
+    }
 
     #[test]
     fn tracking_is_one_when_exact_and_decays() {

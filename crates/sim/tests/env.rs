@@ -707,3 +707,55 @@ fn reference_command_fraction_hands_a_clip_start_its_own_command() {
     // A start with no command of its own keeps the drawn one whatever the fraction.
     assert!(first_commands(None, 1.0, 6).iter().all(|c| *c != clip));
 }
+
+/// The `positive-biped` air-time rule against contact and swing times kept by hand from the
+/// feet's contacts along a stepping gait: it pays min(stance time, swing time), capped, in
+/// single stance only.
+#[test]
+fn positive_biped_air_time_pays_what_the_contacts_say() {
+    let mut cfg = config(&[]);
+    cfg.rewards.feet_air_time = 1.0;
+    cfg.rewards.feet_air_time_target_s = 0.3;
+    cfg.rewards.feet_air_time_rule = drdp_sim::rewards::FeetAirTimeRule::PositiveBiped;
+    let dt = cfg.control.policy_dt_s();
+    let mut env = H1Env::new(shared(cfg), 4, 0);
+    env.set_command([0.5, 0.0, 0.0]);
+    let (mut air, mut stance) = ([0.0f64; 2], [0.0f64; 2]);
+    let (mut err, mut paid, mut single) = (0.0f64, 0.0f64, 0);
+    for step in 0..150 {
+        // Lift the feet in turn (hip pitch back, knee bent), 1 Hz.
+        let s = (std::f64::consts::TAU * step as f64 * dt).sin();
+        let mut a = vec![0.0f32; ACTION_DIM];
+        for (leg, lift) in [(0, s.max(0.0)), (5, (-s).max(0.0))] {
+            a[leg + 2] = (-1.6 * lift) as f32;
+            a[leg + 3] = (3.2 * lift) as f32;
+        }
+        let r = env.step(&a);
+        if r.terminated {
+            break;
+        }
+        let contact = env.feet_touching_ground();
+        for f in 0..2 {
+            air[f] += dt;
+            stance[f] = if contact[f] { stance[f] + dt } else { 0.0 };
+        }
+        let want = if contact[0] != contact[1] {
+            single += 1;
+            let mode = |f: usize| if contact[f] { stance[f] } else { air[f] };
+            mode(0).min(mode(1)).min(0.3)
+        } else {
+            0.0
+        };
+        for f in 0..2 {
+            if contact[f] {
+                air[f] = 0.0;
+            }
+        }
+        let got = r.terms.feet_air_time as f64;
+        err = err.max((got - want).abs());
+        paid = paid.max(got);
+    }
+    assert!(single > 20, "only {single} steps in single stance");
+    assert!(err < 1e-6, "term off the hand-kept times by {err}");
+    assert!(paid > 0.05 && paid <= 0.3 + 1e-6, "largest payment {paid}");
+}
