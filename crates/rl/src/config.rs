@@ -151,6 +151,13 @@ pub struct PpoConfig {
     /// (`drdp_sim::mirror`; rsl_rl's mirror loss). 0: off. A symmetric robot, reference set
     /// and command range do not by themselves keep PPO from settling into a lopsided gait.
     pub symmetry_coef: f64,
+    /// Mirror-symmetry data augmentation (rsl_rl's `use_data_augmentation`): every minibatch's
+    /// clipped surrogate is taken on the mirrored transitions too (M_o·o, M_a·a, the same
+    /// advantage), with the old policy's own log-probability of M_a·a at M_o·o. Where the
+    /// mirror loss only asks the actor to be equivariant — which standing still satisfies —
+    /// this hands a behaviour found on one side (a turn to the left) to the other.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub symmetry_augmentation: bool,
     /// Frames of its own observation the actor sees, oldest first (`crate::history`; 1: the
     /// current one only, the paper's actor). The observation has no velocities (SPEC §2); the
     /// critic keeps its one privileged frame.
@@ -182,6 +189,7 @@ impl Default for PpoConfig {
             reward_scale: 0.02,
             only_positive_rewards: true,
             symmetry_coef: 0.0,
+            symmetry_augmentation: false,
             obs_history: 1,
         }
     }

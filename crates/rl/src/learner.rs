@@ -3,7 +3,7 @@
 use crate::amp::{gradient_penalty, lsgan_loss};
 use crate::config::{AmpConfig, PpoConfig};
 use crate::networks::{ActorCritic, Discriminator};
-use crate::ppo::{adapt_learning_rate, gaussian_kl, ppo_loss};
+use crate::ppo::{adapt_learning_rate, clipped_surrogate, gaussian_kl, ppo_loss};
 use crate::storage::RolloutStorage;
 use drdp_nn::Adam;
 use rand::seq::SliceRandom;
@@ -58,6 +58,10 @@ pub struct UpdateStats {
     /// Mean squared mirror mismatch of the actor's mean (0 when the loss is off).
     #[serde(default)]
     pub symmetry_loss: f64,
+    /// Mean clipped surrogate of the mirrored transitions (0 without
+    /// `ppo.symmetry_augmentation`).
+    #[serde(default)]
+    pub mirrored_surrogate: f64,
     /// Mean gradient norm before clipping: of both networks, or of the actor-critic alone
     /// when the discriminator has its own rate.
     #[serde(default)]
@@ -234,6 +238,7 @@ impl Learner {
         let mut disc_count = 0.0;
         let mut order: Vec<usize> = (0..n).collect();
         let mirror_on = self.cfg.symmetry_coef > 0.0 && !st.mirrored_obs.is_empty();
+        let augmented = self.mirrored_transitions(st);
         for epoch in 0..self.cfg.epochs {
             order.shuffle(rng);
             for k in 0..self.cfg.minibatches {
@@ -282,6 +287,17 @@ impl Learner {
                     self.cfg.clipped_value_loss,
                 );
                 let mut total = loss.total;
+                if let Some((actions_m, old_lp_m)) = &augmented {
+                    let mean_m = self.ac.mean(&gather(&st.mirrored_obs, st.obs_dim, idx));
+                    let (lp_m, _) = self
+                        .ac
+                        .log_prob_entropy(&mean_m, &gather(actions_m, st.act_dim, idx));
+                    let old_lp_m =
+                        Tensor::from_slice(&idx.iter().map(|&i| old_lp_m[i]).collect::<Vec<_>>());
+                    let sur = clipped_surrogate(&lp_m, &old_lp_m, &a, self.cfg.clip);
+                    stats.mirrored_surrogate += sur.double_value(&[]);
+                    total = total + sur;
+                }
                 if mirror_on {
                     if let Some(sym) = self.symmetry_loss(st, idx, &mean, &mut stats) {
                         total = total + sym * self.cfg.symmetry_coef;
@@ -320,6 +336,7 @@ impl Learner {
             &mut stats.entropy,
             &mut stats.kl,
             &mut stats.symmetry_loss,
+            &mut stats.mirrored_surrogate,
             &mut stats.grad_norm,
         ] {
             *v /= count;
@@ -336,6 +353,23 @@ impl Learner {
         self.clamp_noise_std();
         stats.action_std = self.ac.log_std.exp().mean(Kind::Float).double_value(&[]);
         stats
+    }
+
+    /// For `ppo.symmetry_augmentation`: the mirrored actions of the whole storage and their
+    /// log-probabilities at the mirrored observations under the policy before this update
+    /// (the importance ratio's denominator for the mirrored transitions); None when off.
+    fn mirrored_transitions(&self, st: &RolloutStorage) -> Option<(Vec<f32>, Vec<f32>)> {
+        if !self.cfg.symmetry_augmentation || st.mirrored_obs.is_empty() {
+            return None;
+        }
+        let (index, sign) = self.action_mirror.as_ref()?;
+        let n = st.len();
+        tch::no_grad(|| {
+            let actions = tensor(&st.actions, n, st.act_dim).index_select(1, index) * sign;
+            let mean = self.ac.mean(&tensor(&st.mirrored_obs, n, st.obs_dim));
+            let (lp, _) = self.ac.log_prob_entropy(&mean, &actions);
+            Some((to_vec(&actions), to_vec(&lp)))
+        })
     }
 
     /// The mirror-symmetry loss of a minibatch: the mirrored state's action should be the

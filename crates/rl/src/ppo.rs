@@ -25,10 +25,7 @@ pub fn ppo_loss(
     entropy_coef: f64,
     clipped_value: bool,
 ) -> PpoLoss {
-    let ratio = (log_prob - old_log_prob).exp();
-    let s1 = -advantages * &ratio;
-    let s2 = -advantages * ratio.clamp(1.0 - clip, 1.0 + clip);
-    let surrogate = s1.maximum(&s2).mean(Kind::Float);
+    let surrogate = clipped_surrogate(log_prob, old_log_prob, advantages, clip);
     let value_loss = if clipped_value {
         let clipped = old_values + (values - old_values).clamp(-clip, clip);
         let a = (values - returns).square();
@@ -45,6 +42,20 @@ pub fn ppo_loss(
         entropy: ent.double_value(&[]),
         total,
     }
+}
+
+/// PPO's clipped surrogate (to minimize): mean of max(−A·ρ, −A·clip(ρ, 1 ± ε)), ρ the
+/// probability ratio of the new policy to the one that the log-probabilities came from.
+pub fn clipped_surrogate(
+    log_prob: &Tensor,
+    old_log_prob: &Tensor,
+    advantages: &Tensor,
+    clip: f64,
+) -> Tensor {
+    let ratio = (log_prob - old_log_prob).exp();
+    let s1 = -advantages * &ratio;
+    let s2 = -advantages * ratio.clamp(1.0 - clip, 1.0 + clip);
+    s1.maximum(&s2).mean(Kind::Float)
 }
 
 /// Mean KL(old ‖ new) between diagonal Gaussians; inputs `[B, A]` (log-std broadcast).

@@ -213,11 +213,12 @@ impl Runner {
             amp,
             cfg.seed,
         );
-        let obs_mirror = (cfg.ppo.symmetry_coef > 0.0).then(|| {
-            let a = drdp_sim::mirror::action();
-            learner.set_action_mirror(&a.index, &a.sign);
-            drdp_sim::mirror::observation()
-        });
+        let obs_mirror =
+            (cfg.ppo.symmetry_coef > 0.0 || cfg.ppo.symmetry_augmentation).then(|| {
+                let a = drdp_sim::mirror::action();
+                learner.set_action_mirror(&a.index, &a.sign);
+                drdp_sim::mirror::observation()
+            });
         let clip = cfg.ppo.obs_clip;
         let n = cfg.ppo.num_envs;
         let init_from = cfg.runner.init_from.clone();

@@ -281,3 +281,91 @@ fn fewer_discriminator_steps_move_it_less_and_leave_the_actor_alone() {
     assert!(one_move > 0.0 && one_move <= 1.0001e-3, "{one_move}");
     assert!(all_move > 1.5 * one_move, "{all_move} vs {one_move}");
 }
+
+/// Mirror data augmentation hands what PPO learns on one side to the other: contexts come
+/// only from the half x₀ > 0 > x₁, the task a*(x) = (x₀², x₁²) is equivariant under the swap
+/// of the coordinates, and the actor is judged on the mirrored half it never visits.
+#[test]
+fn symmetry_augmentation_teaches_the_mirrored_half() {
+    tch::set_num_threads(1);
+    let target = |x: &[f32]| [x[0] * x[0], x[1] * x[1]];
+    let half = |rng: &mut ChaCha8Rng| [rng.random_range(0.3..1.0), rng.random_range(-1.0..-0.3)];
+    let error_on_mirrored_half = |learner: &Learner| {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let xs: Vec<f32> = (0..128).flat_map(|_| half(&mut rng)).rev().collect();
+        let mu = learner.mean_actions(&xs);
+        xs.chunks(2)
+            .zip(mu.chunks(2))
+            .map(|(x, m)| {
+                assert!(x[0] < 0.0 && x[1] > 0.0);
+                let t = target(x);
+                (m[0] - t[0]).powi(2) + (m[1] - t[1]).powi(2)
+            })
+            .sum::<f32>()
+            / 128.0
+    };
+    let run = |augment: bool| {
+        let cfg = PpoConfig {
+            num_envs: 64,
+            steps_per_env: 8,
+            hidden: vec![32, 32],
+            learning_rate: 3e-3,
+            entropy_coef: 0.0,
+            init_noise_std: 0.5,
+            symmetry_augmentation: augment,
+            ..PpoConfig::default()
+        };
+        let mut learner = Learner::new(2, 2, 2, &cfg, None, 0);
+        learner.set_action_mirror(&[1, 0], &[1.0, 1.0]);
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let mut st = RolloutStorage::new(cfg.steps_per_env, cfg.num_envs, 2, 2, 2);
+        let mut mirrored_surrogate = 0.0;
+        for _ in 0..60 {
+            st.clear();
+            for _ in 0..st.steps {
+                let obs: Vec<f32> = (0..st.envs).flat_map(|_| half(&mut rng)).collect();
+                let noise: Vec<f32> = (0..st.envs * 2)
+                    .map(|_| StandardNormal.sample(&mut rng))
+                    .collect();
+                let out = learner.act(&obs, &obs, &noise);
+                let rewards: Vec<f32> = obs
+                    .chunks(2)
+                    .zip(out.actions.chunks(2))
+                    .map(|(x, a)| {
+                        let t = target(x);
+                        -((a[0] - t[0]).powi(2) + (a[1] - t[1]).powi(2))
+                    })
+                    .collect();
+                let swapped: Vec<f32> = obs.chunks(2).flat_map(|x| [x[1], x[0]]).collect();
+                st.record_mirrored_obs(&swapped);
+                st.push(
+                    &obs,
+                    &obs,
+                    &out.actions,
+                    &out.log_probs,
+                    &out.values,
+                    &out.means,
+                    &rewards,
+                    &vec![1u8; st.envs],
+                );
+            }
+            st.compute_returns(&vec![0.0; st.envs], 0.99, 0.95);
+            mirrored_surrogate += learner.update(&st, &mut rng, None).mirrored_surrogate.abs();
+        }
+        (error_on_mirrored_half(&learner), mirrored_surrogate)
+    };
+    let (with, sur_with) = run(true);
+    let (without, sur_without) = run(false);
+    assert!(
+        sur_with > 0.0 && sur_without == 0.0,
+        "{sur_with} {sur_without}"
+    );
+    assert!(
+        with < 0.05,
+        "mirrored half's error with augmentation {with}"
+    );
+    assert!(
+        with < 0.3 * without,
+        "augmentation {with} against none {without}"
+    );
+}
