@@ -3,7 +3,7 @@
 use crate::amp::{gradient_penalty, lsgan_loss};
 use crate::config::{AmpConfig, PpoConfig};
 use crate::networks::{ActorCritic, Discriminator};
-use crate::ppo::{adapt_learning_rate, clipped_surrogate, gaussian_kl, ppo_loss};
+use crate::ppo::{adapt_learning_rate, dual_clipped_surrogate, gaussian_kl, ppo_loss};
 use crate::storage::RolloutStorage;
 use drdp_nn::Adam;
 use rand::seq::SliceRandom;
@@ -294,7 +294,7 @@ impl Learner {
                         .log_prob_entropy(&mean_m, &gather(actions_m, st.act_dim, idx));
                     let old_lp_m =
                         Tensor::from_slice(&idx.iter().map(|&i| old_lp_m[i]).collect::<Vec<_>>());
-                    let sur = clipped_surrogate(&lp_m, &old_lp_m, &a, self.cfg.clip);
+                    let sur = dual_clipped_surrogate(&lp_m, &old_lp_m, &a, self.cfg.clip, 3.0);
                     stats.mirrored_surrogate += sur.double_value(&[]);
                     total = total + sur;
                 }

@@ -58,6 +58,27 @@ pub fn clipped_surrogate(
     s1.maximum(&s2).mean(Kind::Float)
 }
 
+/// The clipped surrogate with dual clip (Ye et al. 2020): for a negative advantage the loss
+/// per sample is also capped at −c·A, so a ratio far above 1 cannot blow it up. Needed where
+/// the transitions did not come from the old policy (the mirrored ones: a mirrored action can
+/// be very unlikely under it, and the first step then sends the ratio to thousands).
+pub fn dual_clipped_surrogate(
+    log_prob: &Tensor,
+    old_log_prob: &Tensor,
+    advantages: &Tensor,
+    clip: f64,
+    cap: f64,
+) -> Tensor {
+    let ratio = (log_prob - old_log_prob).exp();
+    let s1 = -advantages * &ratio;
+    let s2 = -advantages * ratio.clamp(1.0 - clip, 1.0 + clip);
+    let clipped = s1.maximum(&s2);
+    let capped = clipped.minimum(&(-advantages * cap));
+    capped
+        .where_self(&advantages.lt(0.0), &clipped)
+        .mean(Kind::Float)
+}
+
 /// Mean KL(old ‖ new) between diagonal Gaussians; inputs `[B, A]` (log-std broadcast).
 pub fn gaussian_kl(old_mu: &Tensor, old_log_std: &Tensor, mu: &Tensor, log_std: &Tensor) -> f64 {
     let kl = (log_std - old_log_std)
@@ -85,6 +106,27 @@ mod tests {
 
     fn t(v: &[f32]) -> Tensor {
         Tensor::from_slice(v)
+    }
+
+    #[test]
+    fn dual_clip_caps_a_negative_advantage_at_a_large_ratio() {
+        // Ratios e¹⁰ (A −1), e^{−0.5} ≈ 0.6065 (A −1), e^{1.6} (A +1); clip 0.2, cap 3.
+        let lp = t(&[10.0, -0.5, 1.6]);
+        let old = t(&[0.0, 0.0, 0.0]);
+        let adv = t(&[-1.0, -1.0, 1.0]);
+        let per = |lp: f32, a: f32| {
+            let one = dual_clipped_surrogate(&t(&[lp]), &t(&[0.0]), &t(&[a]), 0.2, 3.0);
+            one.double_value(&[])
+        };
+        // e¹⁰ ≈ 22026 capped at 3; max(0.6065, 0.8) = 0.8 under the cap; max(−4.95, −1.2).
+        assert!((per(10.0, -1.0) - 3.0).abs() < 1e-5);
+        assert!((per(-0.5, -1.0) - 0.8).abs() < 1e-5);
+        assert!((per(1.6, 1.0) + 1.2).abs() < 1e-5);
+        let mean = dual_clipped_surrogate(&lp, &old, &adv, 0.2, 3.0).double_value(&[]);
+        assert!((mean - (3.0 + 0.8 - 1.2) / 3.0).abs() < 1e-5, "{mean}");
+        // Without the cap the first sample alone is e¹⁰.
+        let plain = clipped_surrogate(&t(&[10.0]), &t(&[0.0]), &t(&[-1.0]), 0.2);
+        assert!(plain.double_value(&[]) > 2e4);
     }
 
     #[test]
