@@ -153,8 +153,9 @@ pub struct PpoConfig {
     pub symmetry_coef: f64,
     /// Mirror-symmetry data augmentation (rsl_rl's `use_data_augmentation`): every minibatch's
     /// clipped surrogate is taken on the mirrored transitions too (M_o·o, M_a·a, the same
-    /// advantage), with the old policy's own log-probability of M_a·a at M_o·o and a dual clip
-    /// (those transitions are off-policy: see `ppo::dual_clipped_surrogate`). Where the
+    /// advantage, the original's old log-probability, as rsl_rl, so a mirrored transition
+    /// counts only as far as the old policy was symmetric there; dual-clipped, see
+    /// `ppo::dual_clipped_surrogate`). Where the
     /// mirror loss only asks the actor to be equivariant — which standing still satisfies —
     /// this hands a behaviour found on one side (a turn to the left) to the other.
     #[serde(skip_serializing_if = "std::ops::Not::not")]

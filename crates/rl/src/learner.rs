@@ -238,7 +238,7 @@ impl Learner {
         let mut disc_count = 0.0;
         let mut order: Vec<usize> = (0..n).collect();
         let mirror_on = self.cfg.symmetry_coef > 0.0 && !st.mirrored_obs.is_empty();
-        let augmented = self.mirrored_transitions(st);
+        let mirrored_actions = self.mirrored_actions(st);
         for epoch in 0..self.cfg.epochs {
             order.shuffle(rng);
             for k in 0..self.cfg.minibatches {
@@ -287,14 +287,17 @@ impl Learner {
                     self.cfg.clipped_value_loss,
                 );
                 let mut total = loss.total;
-                if let Some((actions_m, old_lp_m)) = &augmented {
+                if let Some(actions_m) = &mirrored_actions {
+                    // The original's old log-probability, as rsl_rl: it equals the mirrored
+                    // one's only where the old policy was symmetric, so the ratio leaves the
+                    // clip range — and the sample stops counting — where it was not. (With
+                    // the mirrored sample's own old probability every sample counted fully,
+                    // the far-off-policy ones with huge score gradients, and the turn probe
+                    // grew more asymmetric and fell sooner.)
                     let mean_m = self.ac.mean(&gather(&st.mirrored_obs, st.obs_dim, idx));
-                    let (lp_m, _) = self
-                        .ac
-                        .log_prob_entropy(&mean_m, &gather(actions_m, st.act_dim, idx));
-                    let old_lp_m =
-                        Tensor::from_slice(&idx.iter().map(|&i| old_lp_m[i]).collect::<Vec<_>>());
-                    let sur = dual_clipped_surrogate(&lp_m, &old_lp_m, &a, self.cfg.clip, 3.0);
+                    let actions_m = gather(actions_m, st.act_dim, idx);
+                    let (lp_m, _) = self.ac.log_prob_entropy(&mean_m, &actions_m);
+                    let sur = dual_clipped_surrogate(&lp_m, &old_lp, &a, self.cfg.clip, 3.0);
                     stats.mirrored_surrogate += sur.double_value(&[]);
                     total = total + sur;
                 }
@@ -355,21 +358,16 @@ impl Learner {
         stats
     }
 
-    /// For `ppo.symmetry_augmentation`: the mirrored actions of the whole storage and their
-    /// log-probabilities at the mirrored observations under the policy before this update
-    /// (the importance ratio's denominator for the mirrored transitions); None when off.
-    fn mirrored_transitions(&self, st: &RolloutStorage) -> Option<(Vec<f32>, Vec<f32>)> {
+    /// For `ppo.symmetry_augmentation`: the mirrored actions of the whole storage; None when
+    /// off.
+    fn mirrored_actions(&self, st: &RolloutStorage) -> Option<Vec<f32>> {
         if !self.cfg.symmetry_augmentation || st.mirrored_obs.is_empty() {
             return None;
         }
         let (index, sign) = self.action_mirror.as_ref()?;
         let n = st.len();
-        tch::no_grad(|| {
-            let actions = tensor(&st.actions, n, st.act_dim).index_select(1, index) * sign;
-            let mean = self.ac.mean(&tensor(&st.mirrored_obs, n, st.obs_dim));
-            let (lp, _) = self.ac.log_prob_entropy(&mean, &actions);
-            Some((to_vec(&actions), to_vec(&lp)))
-        })
+        let actions = tensor(&st.actions, n, st.act_dim).index_select(1, index) * sign;
+        Some(to_vec(&actions))
     }
 
     /// The mirror-symmetry loss of a minibatch: the mirrored state's action should be the
