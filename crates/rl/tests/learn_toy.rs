@@ -11,6 +11,19 @@ fn target(x: &[f32]) -> [f32; 2] {
     [x[0], -x[1]]
 }
 
+/// The toy tasks' PPO: 64 one-step envs × 8 steps, a 32-32 actor, a fast rate, σ₀ 0.5.
+fn small_toy_ppo() -> PpoConfig {
+    PpoConfig {
+        num_envs: 64,
+        steps_per_env: 8,
+        hidden: vec![32, 32],
+        learning_rate: 3e-3,
+        entropy_coef: 0.0,
+        init_noise_std: 0.5,
+        ..PpoConfig::default()
+    }
+}
+
 fn mse_of_mean(learner: &Learner, rng: &mut ChaCha8Rng) -> f32 {
     let xs: Vec<f32> = (0..256).map(|_| rng.random_range(-1.0..1.0)).collect();
     let mu = learner.mean_actions(&xs);
@@ -35,10 +48,24 @@ fn fill_rollouts(
     explore: bool,
     mirrored: bool,
 ) {
+    let uniform = |rng: &mut ChaCha8Rng| [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)];
+    fill_rollouts_from(learner, st, rng, uniform, reward, explore, mirrored);
+}
+
+/// `fill_rollouts` with the contexts drawn by `context`.
+fn fill_rollouts_from(
+    learner: &Learner,
+    st: &mut RolloutStorage,
+    rng: &mut ChaCha8Rng,
+    context: impl Fn(&mut ChaCha8Rng) -> [f32; 2],
+    reward: impl Fn(&[f32], &[f32]) -> f32,
+    explore: bool,
+    mirrored: bool,
+) {
     let n = st.envs;
     st.clear();
     for _ in 0..st.steps {
-        let obs: Vec<f32> = (0..n * 2).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let obs: Vec<f32> = (0..n).flat_map(|_| context(&mut *rng)).collect();
         let noise: Vec<f32> = (0..n * 2)
             .map(|_| {
                 if explore {
@@ -75,15 +102,7 @@ fn fill_rollouts(
 #[test]
 fn ppo_learns_a_contextual_control_task() {
     tch::set_num_threads(1);
-    let cfg = PpoConfig {
-        num_envs: 64,
-        steps_per_env: 8,
-        hidden: vec![32, 32],
-        learning_rate: 3e-3,
-        entropy_coef: 0.0,
-        init_noise_std: 0.5,
-        ..PpoConfig::default()
-    };
+    let cfg = small_toy_ppo();
     let mut learner = Learner::new(2, 2, 2, &cfg, None, 0);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let mut eval_rng = ChaCha8Rng::seed_from_u64(1);
@@ -121,14 +140,10 @@ fn symmetry_loss_makes_the_actor_equivariant() {
     tch::set_num_threads(1);
     let run = |coef: f64| {
         let cfg = PpoConfig {
-            num_envs: 64,
             steps_per_env: 4,
-            hidden: vec![32, 32],
-            learning_rate: 3e-3,
             desired_kl: 0.0,
-            entropy_coef: 0.0,
             symmetry_coef: coef,
-            ..PpoConfig::default()
+            ..small_toy_ppo()
         };
         let mut learner = Learner::new(2, 2, 2, &cfg, None, 0);
         learner.set_action_mirror(&[1, 0], &[1.0, 1.0]);
@@ -306,14 +321,8 @@ fn symmetry_augmentation_teaches_the_mirrored_half() {
     };
     let run = |augment: bool| {
         let cfg = PpoConfig {
-            num_envs: 64,
-            steps_per_env: 8,
-            hidden: vec![32, 32],
-            learning_rate: 3e-3,
-            entropy_coef: 0.0,
-            init_noise_std: 0.5,
             symmetry_augmentation: augment,
-            ..PpoConfig::default()
+            ..small_toy_ppo()
         };
         let mut learner = Learner::new(2, 2, 2, &cfg, None, 0);
         learner.set_action_mirror(&[1, 0], &[1.0, 1.0]);
@@ -321,35 +330,11 @@ fn symmetry_augmentation_teaches_the_mirrored_half() {
         let mut st = RolloutStorage::new(cfg.steps_per_env, cfg.num_envs, 2, 2, 2);
         let mut mirrored_surrogate = 0.0;
         for _ in 0..60 {
-            st.clear();
-            for _ in 0..st.steps {
-                let obs: Vec<f32> = (0..st.envs).flat_map(|_| half(&mut rng)).collect();
-                let noise: Vec<f32> = (0..st.envs * 2)
-                    .map(|_| StandardNormal.sample(&mut rng))
-                    .collect();
-                let out = learner.act(&obs, &obs, &noise);
-                let rewards: Vec<f32> = obs
-                    .chunks(2)
-                    .zip(out.actions.chunks(2))
-                    .map(|(x, a)| {
-                        let t = target(x);
-                        -((a[0] - t[0]).powi(2) + (a[1] - t[1]).powi(2))
-                    })
-                    .collect();
-                let swapped: Vec<f32> = obs.chunks(2).flat_map(|x| [x[1], x[0]]).collect();
-                st.record_mirrored_obs(&swapped);
-                st.push(
-                    &obs,
-                    &obs,
-                    &out.actions,
-                    &out.log_probs,
-                    &out.values,
-                    &out.means,
-                    &rewards,
-                    &vec![1u8; st.envs],
-                );
-            }
-            st.compute_returns(&vec![0.0; st.envs], 0.99, 0.95);
+            let reward = |x: &[f32], a: &[f32]| {
+                let t = target(x);
+                -((a[0] - t[0]).powi(2) + (a[1] - t[1]).powi(2))
+            };
+            fill_rollouts_from(&learner, &mut st, &mut rng, half, reward, true, true);
             mirrored_surrogate += learner.update(&st, &mut rng, None).mirrored_surrogate.abs();
         }
         (error_on_mirrored_half(&learner), mirrored_surrogate)

@@ -163,15 +163,19 @@ pub fn feet_air_time(
     command: [f64; 3],
     when_turning: bool,
 ) -> f64 {
-    let walking = command[0].hypot(command[1]) > 0.1;
-    let turning = when_turning && command[2].abs() > 0.1;
-    if !(walking || turning) {
+    if !air_time_pays(command, when_turning) {
         return 0.0;
     }
     (0..2)
         .filter(|&f| first_contact[f])
         .map(|f| air_time_s[f] - target_s)
         .sum()
+}
+
+/// Both air-time rules' gate: a walking command (‖v̂_xy‖ > 0.1), or with `when_turning` a
+/// turn in place (|ω̂| > 0.1).
+fn air_time_pays(command: [f64; 3], when_turning: bool) -> bool {
+    command[0].hypot(command[1]) > 0.1 || (when_turning && command[2].abs() > 0.1)
 }
 
 /// Which rule turns the feet's swing and stance times into the air-time term.
@@ -200,9 +204,7 @@ pub fn feet_air_time_positive_biped(
     command: [f64; 3],
     when_turning: bool,
 ) -> f64 {
-    let walking = command[0].hypot(command[1]) > 0.1;
-    let turning = when_turning && command[2].abs() > 0.1;
-    if !(walking || turning) || contact[0] == contact[1] {
+    if !air_time_pays(command, when_turning) || contact[0] == contact[1] {
         return 0.0;
     }
     let in_mode = |f: usize| {
@@ -222,40 +224,26 @@ mod tests {
     #[test]
     fn positive_biped_air_time_pays_single_stance_only_capped() {
         let walk = [0.5, 0.0, 0.0];
-        let f = feet_air_time_positive_biped;
-        // Left in stance 0.3 s, right swinging 0.1 s: the smaller, 0.1.
-        assert_eq!(
-            f([true, false], [0.0, 0.1], [0.3, 0.0], 0.4, walk, false),
-            0.1
-        );
-        // Both long: capped at the target.
-        assert_eq!(
-            f([false, true], [0.7, 0.0], [0.0, 0.9], 0.4, walk, false),
-            0.4
-        );
-        // Double stance and flight pay nothing.
-        assert_eq!(
-            f([true, true], [0.0, 0.0], [0.3, 0.3], 0.4, walk, false),
-            0.0
-        );
-        assert_eq!(
-            f([false, false], [0.2, 0.2], [0.0, 0.0], 0.4, walk, false),
-            0.0
-        );
-        // A stand command pays nothing; a turn in place only with `when_turning`.
         let turn = [0.0, 0.0, 0.5];
-        assert_eq!(
-            f([true, false], [0.0, 0.2], [0.3, 0.0], 0.4, [0.0; 3], true),
-            0.0
-        );
-        assert_eq!(
-            f([true, false], [0.0, 0.2], [0.3, 0.0], 0.4, turn, false),
-            0.0
-        );
-        assert_eq!(
-            f([true, false], [0.0, 0.2], [0.3, 0.0], 0.4, turn, true),
-            0.2
-        );
+        // (contact, air time, contact time, command, when_turning) → payment.
+        let cases = [
+            // Left in stance 0.3 s, right swinging 0.1 s: the smaller, 0.1.
+            ([true, false], [0.0, 0.1], [0.3, 0.0], walk, false, 0.1),
+            // Both long: capped at the target.
+            ([false, true], [0.7, 0.0], [0.0, 0.9], walk, false, 0.4),
+            // Double stance and flight pay nothing.
+            ([true, true], [0.0, 0.0], [0.3, 0.3], walk, false, 0.0),
+            ([false, false], [0.2, 0.2], [0.0, 0.0], walk, false, 0.0),
+            // A stand command pays nothing; a turn in place only with `when_turning`.
+            ([true, false], [0.0, 0.2], [0.3, 0.0], [0.0; 3], true, 0.0),
+            ([true, false], [0.0, 0.2], [0.3, 0.0], turn, false, 0.0),
+            ([true, false], [0.0, 0.2], [0.3, 0.0], turn, true, 0.2),
+        ];
+        for (contact, air, stance, command, when_turning, want) in cases {
+            let got =
+                feet_air_time_positive_biped(contact, air, stance, 0.4, command, when_turning);
+            assert_eq!(got, want, "{contact:?} {air:?} {stance:?} {command:?}");
+        }
     }
 
     #[test]
