@@ -429,6 +429,11 @@ impl H1Env {
             let mut first = [false; 2];
             for f in 0..2 {
                 self.feet_air_time[f] += dt;
+                self.feet_contact_time[f] = if contact[f] {
+                    self.feet_contact_time[f] + dt
+                } else {
+                    0.0
+                };
                 first[f] = contact[f] && !self.feet_contact[f];
             }
             let w = &self.shared.cfg.rewards;
@@ -440,23 +445,14 @@ impl H1Env {
                     self.command,
                     w.feet_air_time_when_turning,
                 ),
-                FeetAirTimeRule::PositiveBiped => {
-                    for f in 0..2 {
-                        self.feet_contact_time[f] = if contact[f] {
-                            self.feet_contact_time[f] + dt
-                        } else {
-                            0.0
-                        };
-                    }
-                    rewards::feet_air_time_positive_biped(
-                        contact,
-                        self.feet_air_time,
-                        self.feet_contact_time,
-                        w.feet_air_time_target_s,
-                        self.command,
-                        w.feet_air_time_when_turning,
-                    )
-                }
+                FeetAirTimeRule::PositiveBiped => rewards::feet_air_time_positive_biped(
+                    contact,
+                    self.feet_air_time,
+                    self.feet_contact_time,
+                    w.feet_air_time_target_s,
+                    self.command,
+                    w.feet_air_time_when_turning,
+                ),
             };
             for f in 0..2 {
                 if contact[f] {
