@@ -52,10 +52,20 @@ pub fn clipped_surrogate(
     advantages: &Tensor,
     clip: f64,
 ) -> Tensor {
+    per_sample_surrogate(log_prob, old_log_prob, advantages, clip).mean(Kind::Float)
+}
+
+/// max(−A·ρ, −A·clip(ρ, 1 ± ε)) per sample.
+fn per_sample_surrogate(
+    log_prob: &Tensor,
+    old_log_prob: &Tensor,
+    advantages: &Tensor,
+    clip: f64,
+) -> Tensor {
     let ratio = (log_prob - old_log_prob).exp();
     let s1 = -advantages * &ratio;
     let s2 = -advantages * ratio.clamp(1.0 - clip, 1.0 + clip);
-    s1.maximum(&s2).mean(Kind::Float)
+    s1.maximum(&s2)
 }
 
 /// The clipped surrogate with dual clip (Ye et al. 2020): for a negative advantage the loss
@@ -69,10 +79,7 @@ pub fn dual_clipped_surrogate(
     clip: f64,
     cap: f64,
 ) -> Tensor {
-    let ratio = (log_prob - old_log_prob).exp();
-    let s1 = -advantages * &ratio;
-    let s2 = -advantages * ratio.clamp(1.0 - clip, 1.0 + clip);
-    let clipped = s1.maximum(&s2);
+    let clipped = per_sample_surrogate(log_prob, old_log_prob, advantages, clip);
     let capped = clipped.minimum(&(-advantages * cap));
     capped
         .where_self(&advantages.lt(0.0), &clipped)
