@@ -247,7 +247,7 @@ fn train(a: TrainArgs) -> Result<()> {
         );
         let table = crate::expert_rank::rank_run(
             &a.out,
-            &runner.cfg.rank,
+            &runner.cfg,
             runner.cfg.runner.env_threads,
             Some(&assets),
         )?;

@@ -6,16 +6,12 @@
 use crate::expert_cmd::{Episodes, RankArgs};
 use anyhow::{Context, Result};
 use drdp_eval::{EvalResult, Target};
-use drdp_rl::config::RankConfig;
+use drdp_rl::amp_diagnostics::DiscriminatorView;
+use drdp_rl::config::ExpertConfig;
 use drdp_rl::policy::ExpertPolicy;
+use drdp_sim::default_assets_dir;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
-
-#[derive(serde::Serialize, serde::Deserialize)]
-struct Ranked {
-    snapshot: String,
-    result: EvalResult,
-}
 
 /// What a snapshot is ranked on: a target with its own command, or the target with one
 /// command held for the whole episode.
@@ -103,23 +99,32 @@ fn snapshots(run: &Path) -> Result<Vec<String>> {
     Ok(snaps)
 }
 
-/// Every snapshot of `run` evaluated on `case`, in snapshot order (cached results first,
-/// then the missing ones, each appended to the cache when done).
-fn evaluate_snapshots(run: &Path, case: &Case, episodes: &Episodes) -> Result<Vec<Ranked>> {
+/// One snapshot's cached result (one line of a `snapshots/*.jsonl` cache).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Cached<T> {
+    snapshot: String,
+    result: T,
+}
+
+type Ranked = Cached<EvalResult>;
+
+/// `measure` applied to every snapshot of `run`, in snapshot order, cached in
+/// `snapshots/CACHE` as each is known: earlier results first (a line `keep` refuses, or one
+/// that does not parse — a killed write — is dropped and redone), then the missing ones.
+fn per_snapshot<T: serde::Serialize + serde::de::DeserializeOwned>(
+    run: &Path,
+    cache: &str,
+    what: &str,
+    keep: impl Fn(&str) -> bool,
+    mut measure: impl FnMut(&Path) -> Result<T>,
+) -> Result<Vec<Cached<T>>> {
     let snaps = snapshots(run)?;
     let dir = run.join("snapshots");
-    let cache = dir.join(format!(
-        "ranking-{}-{}-{}.jsonl",
-        case.file_label(),
-        episodes.envs,
-        episodes.seed
-    ));
-    // Earlier results; an unreadable line (a killed write) is dropped and redone, and so is
-    // one written before evaluations measured the yaw-rate error (it would count as 0).
-    let mut done: Vec<Ranked> = std::fs::read_to_string(&cache)
+    let cache = dir.join(cache);
+    let mut done: Vec<Cached<T>> = std::fs::read_to_string(&cache)
         .unwrap_or_default()
         .lines()
-        .filter(|l| l.contains("\"yaw_rate_error\""))
+        .filter(|l| keep(l))
         .filter_map(|l| serde_json::from_str(l).ok())
         .collect();
     done.retain(|r| snaps.contains(&r.snapshot));
@@ -140,14 +145,10 @@ fn evaluate_snapshots(run: &Path, case: &Case, episodes: &Episodes) -> Result<Ve
         .expect("template"),
     );
     for s in todo {
-        bar.set_message(format!("{s} on {}", case.label()));
-        let path = dir.join(s);
-        let mut policy = ExpertPolicy::load(&path)
-            .with_context(|| format!("loading the expert from {}", path.display()))?;
-        let result = episodes.evaluate(&mut policy, case.target, case.config()?, false)?;
-        let r = Ranked {
+        bar.set_message(format!("{s}: {what}"));
+        let r = Cached {
             snapshot: s.clone(),
-            result,
+            result: measure(&dir.join(s))?,
         };
         drdp_run::metrics::append_to(&cache, &r)?;
         done.push(r);
@@ -156,6 +157,109 @@ fn evaluate_snapshots(run: &Path, case: &Case, episodes: &Episodes) -> Result<Ve
     bar.finish_and_clear();
     done.sort_by(|x, y| x.snapshot.cmp(&y.snapshot));
     Ok(done)
+}
+
+/// Every snapshot of `run` evaluated on `case`, in snapshot order (cached).
+fn evaluate_snapshots(run: &Path, case: &Case, episodes: &Episodes) -> Result<Vec<Ranked>> {
+    let cache = format!(
+        "ranking-{}-{}-{}.jsonl",
+        case.file_label(),
+        episodes.envs,
+        episodes.seed
+    );
+    // A result written before evaluations measured the yaw-rate error would count as 0.
+    let keep = |l: &str| l.contains("\"yaw_rate_error\"");
+    per_snapshot(run, &cache, &case.label(), keep, |path| {
+        let mut policy = ExpertPolicy::load(path)
+            .with_context(|| format!("loading the expert from {}", path.display()))?;
+        episodes.evaluate(&mut policy, case.target, case.config()?, false)
+    })
+}
+
+/// How a snapshot's own discriminator scores the snapshot's mean-action transitions and the
+/// clips'.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Judged {
+    policy: DiscriminatorView,
+    reference: DiscriminatorView,
+}
+
+/// Seconds of mean-action walking each snapshot's discriminator judges.
+const JUDGED_SECONDS: f64 = 10.0;
+
+/// Every snapshot's own discriminator on that snapshot's mean-action transitions (flat
+/// target, its own commands, `episodes.envs` × 10 s) against as many clip transitions.
+/// Training's `disc_policy_accuracy` judges rollouts with exploration noise, which gives a
+/// policy away by itself (BENCHMARKS, session 12); this is what the discriminator makes of the
+/// gait the expert shows when evaluated or collecting. `None` when the run has no AMP.
+fn judge_snapshots(
+    run: &Path,
+    cfg: &ExpertConfig,
+    episodes: &Episodes,
+) -> Result<Option<Vec<Cached<Judged>>>> {
+    use drdp_rl::amp_diagnostics as diag;
+    if !cfg.amp.enabled {
+        return Ok(None);
+    }
+    let assets = episodes.assets.clone().unwrap_or_else(default_assets_dir);
+    let lib = drdp_rl::runner::motion_library(&cfg.amp, &assets)?;
+    let norm = drdp_rl::runner::amp_feature_normalizer(Some(&lib), &cfg.amp, cfg.ppo.obs_clip);
+    let env = Target::Flat.config()?;
+    let steps = (JUDGED_SECONDS / env.control.policy_dt_s()).round() as usize;
+    let cache = format!(
+        "discriminator-flat-{}-{}.jsonl",
+        episodes.envs, episodes.seed
+    );
+    let judged = per_snapshot(
+        run,
+        &cache,
+        "its discriminator",
+        |_| true,
+        |path| {
+            let mut policy = ExpertPolicy::load(path)
+                .with_context(|| format!("loading the expert from {}", path.display()))?;
+            let pairs = diag::policy_transitions(
+                &mut policy,
+                env.clone(),
+                episodes.envs,
+                steps,
+                episodes.seed,
+                episodes.threads,
+                0.0,
+                0.0,
+                &assets,
+            )?;
+            let n = pairs.len() / (2 * drdp_motion::AMP_FEATURE_DIM);
+            let reference = diag::reference_transitions(&lib, n, episodes.seed);
+            let d =
+                diag::TrainedDiscriminator::load(&path.join("checkpoint"), &cfg.amp.disc_hidden)?;
+            Ok(Judged {
+                policy: d.view(&pairs, &norm),
+                reference: d.view(&reference, &norm),
+            })
+        },
+    )?;
+    Ok(Some(judged))
+}
+
+/// The line under the ranking table: the discriminators' verdicts on mean actions over the
+/// last half of the snapshots (issue 16's accuracy and style goals, without the exploration
+/// noise training's own numbers judge).
+fn judged_summary(judged: &[Cached<Judged>]) -> String {
+    let half = &judged[judged.len() / 2..];
+    let mean = |f: &dyn Fn(&Judged) -> f64| {
+        half.iter().map(|j| f(&j.result)).sum::<f64>() / half.len() as f64
+    };
+    format!(
+        "\nEach snapshot's own discriminator on its mean-action walking (flat target, its \
+         commands, {JUDGED_SECONDS} s per env): over the last {} snapshots, accuracy on policy \
+         samples {:.3}, style reward {:.3}; on the clips, accuracy {:.3}, style reward {:.3}.\n",
+        half.len(),
+        mean(&|j| 1.0 - j.policy.judged_reference),
+        mean(&|j| j.policy.style_reward),
+        mean(&|j| j.reference.judged_reference),
+        mean(&|j| j.reference.style_reward),
+    )
 }
 
 /// One table row's metrics: "success  tracking  yaw error  smoothness  (vx, vy, yaw rate)".
@@ -179,7 +283,7 @@ pub fn rank(a: RankArgs) -> Result<()> {
         let cfg = drdp_rl::config::ExpertConfig::from_file(&path)?;
         let table = rank_run(
             &a.run,
-            &cfg.rank,
+            &cfg,
             a.episodes.threads,
             a.episodes.assets.as_deref(),
         )?;
@@ -231,6 +335,9 @@ struct Ranking<'a> {
     cases: Vec<String>,
     /// Per snapshot, its result on each case.
     snapshots: Vec<(&'a str, Vec<&'a EvalResult>)>,
+    /// Per snapshot, its own discriminator on its mean-action flat walking and on the clips
+    /// (empty without AMP).
+    discriminator: Vec<(&'a str, &'a Judged)>,
 }
 
 /// The ranking at the end of `drdp expert train`: every snapshot on every target and
@@ -239,10 +346,11 @@ struct Ranking<'a> {
 /// beside it (one commit: a kill leaves the old `best/` or the new one). Returns the table.
 pub fn rank_run(
     run: &Path,
-    cfg: &RankConfig,
+    expert: &ExpertConfig,
     threads: usize,
     assets: Option<&Path>,
 ) -> Result<String> {
+    let cfg = &expert.rank;
     let episodes = Episodes {
         envs: cfg.envs,
         seed: cfg.seed,
@@ -272,6 +380,7 @@ pub fn rank_run(
         .map(|i| per_case.iter().map(|rs| &rs[i].result).collect())
         .collect();
     let best = best_snapshot(&results, cfg.min_success).expect("at least one snapshot");
+    let judged = judge_snapshots(run, expert, &episodes)?;
     let mut table = format!(
         "{} snapshots of {} ({} envs per case, validation seed {}; best: lowest mean error — \
          tracking m/s + yaw-rate error rad/s — with success ≥ {} on every case)\n\n| snapshot |",
@@ -287,7 +396,14 @@ pub fn rank_run(
             c.label()
         );
     }
-    table += &format!("\n|---|{}\n", "---|---|---|---|".repeat(cases.len()));
+    if judged.is_some() {
+        table += " D accuracy on mean actions | D style on mean actions |";
+    }
+    let judged_cols = if judged.is_some() { "---|---|" } else { "" };
+    table += &format!(
+        "\n|---|{}{judged_cols}\n",
+        "---|---|---|---|".repeat(cases.len())
+    );
     for (i, name) in names.iter().enumerate() {
         let mark = if i == best { " (best)" } else { "" };
         table += &format!("| {name}{mark} |");
@@ -298,7 +414,14 @@ pub fn rank_run(
                 m.success_rate, m.tracking, r.yaw_rate_error, m.smoothness
             );
         }
+        if let Some(j) = &judged {
+            let p = &j[i].result.policy;
+            table += &format!(" {:.3} | {:.3} |", 1.0 - p.judged_reference, p.style_reward);
+        }
         table += "\n";
+    }
+    if let Some(j) = &judged {
+        table += &judged_summary(j);
     }
     let ranking = Ranking {
         best: names[best],
@@ -307,6 +430,11 @@ pub fn rank_run(
         min_success: cfg.min_success,
         cases: cases.iter().map(Case::label).collect(),
         snapshots: names.iter().copied().zip(results.iter().cloned()).collect(),
+        discriminator: judged
+            .iter()
+            .flatten()
+            .map(|j| (j.snapshot.as_str(), &j.result))
+            .collect(),
     };
     let source = run.join("snapshots").join(names[best]).join("policy");
     drdp_run::atomic::commit_dir(&run.join("best"), |tmp| -> Result<()> {

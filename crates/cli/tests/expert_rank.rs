@@ -128,6 +128,43 @@ fn train_with_rank_writes_the_best_snapshot_and_its_table() {
     assert!(d
         .join("run/snapshots/ranking-flat-cmd0_0_0.5-2-7.jsonl")
         .exists());
+    // Each snapshot's own discriminator on its mean-action flat walking: a column per
+    // snapshot, a summary line, and the same verdict `expert features` gives that snapshot
+    // (same envs, seed, 10 s, no noise).
+    assert!(table.contains("D accuracy on mean actions"), "{table}");
+    assert!(table.contains("over the last 1 snapshots"), "{table}");
+    let judged = ranking["discriminator"].as_array().unwrap();
+    assert_eq!(judged.len(), 2);
+    let features = drdp(
+        &[
+            "expert",
+            "features",
+            "--checkpoint",
+            "run/snapshots/it-00004",
+            "--envs",
+            "2",
+            "--seed",
+            "7",
+            "--threads",
+            "1",
+            "--json",
+        ],
+        &d,
+    );
+    let f: serde_json::Value = serde_json::from_str(features.trim()).unwrap();
+    assert_eq!(judged[1][0], "it-00004");
+    for side in ["policy", "reference"] {
+        for key in ["style_reward", "score", "judged_reference"] {
+            let (a, b) = (
+                judged[1][1][side][key].as_f64().unwrap(),
+                f["trained_discriminator"][side][key].as_f64().unwrap(),
+            );
+            assert!(
+                (a - b).abs() < 1e-9,
+                "{side}.{key}: ranking {a}, features {b}"
+            );
+        }
+    }
     // `expert rank --best` redoes that ranking from the run's own config (all cached here).
     let again = drdp(&["expert", "rank", "run", "--best", "--threads", "1"], &d);
     assert_eq!(again, table);

@@ -272,7 +272,7 @@ pub struct TrainedDiscriminator {
 }
 
 /// How a trained discriminator scores a set of (s, s′) pairs.
-#[derive(Debug, Clone, Copy, serde::Serialize)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 pub struct DiscriminatorView {
     /// Mean style reward, max(0, 1 − ¼(d − 1)²): what PPO is paid for these transitions.
     pub style_reward: f64,
