@@ -486,6 +486,14 @@ pub struct CommandConfig {
     /// uniform); not written when 0, so older configs read back unchanged.
     #[serde(skip_serializing_if = "is_default")]
     pub axis_zero_fraction: f64,
+    /// Probability that a (non-standing) resampled command is a turn in place: vx = vy = 0
+    /// and the yaw rate drawn from its range. With `axis_zero_fraction` alone a pure turn is
+    /// its square times the rest (~8 % at 0.35), while walking forward comes up in most
+    /// episodes; this key sets the share of turning practice directly. Drawn after the
+    /// standing draw and before the axis-zero draws (which it skips). Default 0 (SPEC §2);
+    /// not written when 0, so older configs read back unchanged.
+    #[serde(skip_serializing_if = "is_default")]
+    pub turn_in_place_fraction: f64,
     /// Probability that an episode started from a reference clip (reference-state init)
     /// gets, until its first resampling, the command that clip follows at that frame instead
     /// of a drawn one: the policy then starts some episodes mid-turn or mid-sidestep with the
@@ -505,6 +513,7 @@ impl Default for CommandConfig {
             resample_interval_s: 10.0,
             standing_fraction: 0.0,
             axis_zero_fraction: 0.0,
+            turn_in_place_fraction: 0.0,
             reference_command_fraction: 0.0,
         }
     }
@@ -525,6 +534,12 @@ impl CommandConfig {
         if !(0.0..=1.0).contains(&self.axis_zero_fraction) {
             return Err(config_err(
                 "commands.axis_zero_fraction",
+                "must lie in [0, 1]",
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.turn_in_place_fraction) {
+            return Err(config_err(
+                "commands.turn_in_place_fraction",
                 "must lie in [0, 1]",
             ));
         }
@@ -1180,6 +1195,24 @@ mod tests {
             "[commands]\naxis_zero_fraction = 0.3\n",
         );
         assert_eq!(on.commands.axis_zero_fraction, 0.3);
+    }
+
+    #[test]
+    fn the_turn_in_place_fraction_is_checked_and_written_only_when_on() {
+        let on = check_late_key(
+            &["turn_in_place_fraction"],
+            "[commands]\nturn_in_place_fraction = 0.3\n",
+        );
+        assert_eq!(on.commands.turn_in_place_fraction, 0.3);
+        let e = SimConfig::from_toml_str(
+            "[commands]\nturn_in_place_fraction = 1.5\n",
+            Path::new("x.toml"),
+        )
+        .unwrap_err();
+        assert!(
+            e.to_string().contains("commands.turn_in_place_fraction"),
+            "{e}"
+        );
     }
 
     #[test]

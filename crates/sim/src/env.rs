@@ -352,6 +352,8 @@ impl H1Env {
             self.command = [0.0; 3];
             return;
         }
+        // Drawn only when on, as the standing draw.
+        let turn = c.turn_in_place_fraction > 0.0 && self.rng.random_bool(c.turn_in_place_fraction);
         let mut draw = |r: &crate::config::Range| {
             if r.max > r.min {
                 self.rng.random_range(r.min..=r.max)
@@ -359,6 +361,10 @@ impl H1Env {
                 r.min
             }
         };
+        if turn {
+            self.command = [0.0, 0.0, draw(&c.ang_vel_yaw_radps)];
+            return;
+        }
         self.command = [
             draw(&c.lin_vel_x_mps),
             draw(&c.lin_vel_y_mps),

@@ -507,6 +507,47 @@ fn axis_zero_fraction_zeroes_each_command_component_independently() {
     assert!((share - 0.125).abs() < 0.04, "turn-in-place share {share}");
 }
 
+#[test]
+fn turn_in_place_fraction_sets_the_share_of_pure_turns() {
+    let mut cfg = config(&[]);
+    cfg.commands.turn_in_place_fraction = 0.4;
+    cfg.commands.standing_fraction = 0.1;
+    let (lo, hi) = (
+        cfg.commands.ang_vel_yaw_radps.min,
+        cfg.commands.ang_vel_yaw_radps.max,
+    );
+    let mut env = H1Env::new(shared(cfg), 0, 0);
+    let n = 1000;
+    let (mut turns, mut standing, mut left) = (0usize, 0usize, 0usize);
+    for _ in 0..n {
+        env.reset();
+        let c = env.command();
+        if c == [0.0; 3] {
+            standing += 1;
+        } else if c[0] == 0.0 && c[1] == 0.0 {
+            turns += 1;
+            assert!((lo..=hi).contains(&c[2]), "{c:?}");
+            left += (c[2] > 0.0) as usize;
+        } else {
+            // The rest are drawn from the whole box: no component zero.
+            assert!(c.iter().all(|v| *v != 0.0), "{c:?}");
+        }
+    }
+    let share = |k: usize| k as f64 / n as f64;
+    // Standing first (0.1), then a turn in 0.4 of the rest: 0.36.
+    assert!(
+        (share(standing) - 0.1).abs() < 0.03,
+        "standing {}",
+        share(standing)
+    );
+    assert!((share(turns) - 0.36).abs() < 0.05, "turns {}", share(turns));
+    // Both directions, as the range is symmetric.
+    assert!(
+        (left as f64 / turns as f64 - 0.5).abs() < 0.1,
+        "left {left} of {turns}"
+    );
+}
+
 /// Bodies whose geoms touched the terrain during 4 s of a limp robot (no torque: it
 /// collapses onto the rough ground), and the pelvis height at every physics step.
 fn collapse_on_terrain(contacts: config::TerrainContacts) -> (Vec<String>, Vec<f64>) {
