@@ -371,7 +371,7 @@ fn features(a: FeaturesArgs) -> Result<()> {
                 &a.checkpoint.join("checkpoint"),
                 &cfg.amp.disc_hidden,
             )?;
-            Some((d.view(&pol, &norm), d.view(&reference, &norm)))
+            Some(d.verdict(&pol, &reference, &norm))
         }
         false => None,
     };
@@ -418,7 +418,7 @@ fn features(a: FeaturesArgs) -> Result<()> {
         println!(
             "{}",
             serde_json::json!({"pairs": n, "target": target.name(), "command": a.command, "action_noise": a.action_noise, "policy_vs_reference": stats, "reference_vs_reference": floor, "probes": probes,
-                "trained_discriminator": trained.map(|(p, r)| serde_json::json!({"policy": p, "reference": r}))})
+                "trained_discriminator": trained})
         );
         return Ok(());
     }
@@ -451,7 +451,11 @@ fn features(a: FeaturesArgs) -> Result<()> {
             f.frechet
         );
     }
-    if let Some((p, r)) = trained {
+    if let Some(diag::Verdict {
+        policy: p,
+        reference: r,
+    }) = trained
+    {
         println!(
             "the run's discriminator: policy style reward {:.3} (score {:.2}, judged reference {:.3}); clips {:.3} (score {:.2}, {:.3})",
             p.style_reward, p.score, p.judged_reference, r.style_reward, r.score, r.judged_reference

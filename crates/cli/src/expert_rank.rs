@@ -6,7 +6,7 @@
 use crate::expert_cmd::{Episodes, RankArgs};
 use anyhow::{Context, Result};
 use drdp_eval::{EvalResult, Target};
-use drdp_rl::amp_diagnostics::DiscriminatorView;
+use drdp_rl::amp_diagnostics::Verdict;
 use drdp_rl::config::ExpertConfig;
 use drdp_rl::policy::ExpertPolicy;
 use drdp_sim::default_assets_dir;
@@ -176,14 +176,6 @@ fn evaluate_snapshots(run: &Path, case: &Case, episodes: &Episodes) -> Result<Ve
     })
 }
 
-/// How a snapshot's own discriminator scores the snapshot's mean-action transitions and the
-/// clips'.
-#[derive(serde::Serialize, serde::Deserialize)]
-struct Judged {
-    policy: DiscriminatorView,
-    reference: DiscriminatorView,
-}
-
 /// Seconds of mean-action walking each snapshot's discriminator judges.
 const JUDGED_SECONDS: f64 = 10.0;
 
@@ -196,7 +188,7 @@ fn judge_snapshots(
     run: &Path,
     cfg: &ExpertConfig,
     episodes: &Episodes,
-) -> Result<Option<Vec<Cached<Judged>>>> {
+) -> Result<Option<Vec<Cached<Verdict>>>> {
     use drdp_rl::amp_diagnostics as diag;
     if !cfg.amp.enabled {
         return Ok(None);
@@ -233,10 +225,7 @@ fn judge_snapshots(
             let reference = diag::reference_transitions(&lib, n, episodes.seed);
             let d =
                 diag::TrainedDiscriminator::load(&path.join("checkpoint"), &cfg.amp.disc_hidden)?;
-            Ok(Judged {
-                policy: d.view(&pairs, &norm),
-                reference: d.view(&reference, &norm),
-            })
+            Ok(d.verdict(&pairs, &reference, &norm))
         },
     )?;
     Ok(Some(judged))
@@ -245,9 +234,9 @@ fn judge_snapshots(
 /// The line under the ranking table: the discriminators' verdicts on mean actions over the
 /// last half of the snapshots (issue 16's accuracy and style goals, without the exploration
 /// noise training's own numbers judge).
-fn judged_summary(judged: &[Cached<Judged>]) -> String {
+fn judged_summary(judged: &[Cached<Verdict>]) -> String {
     let half = &judged[judged.len() / 2..];
-    let mean = |f: &dyn Fn(&Judged) -> f64| {
+    let mean = |f: &dyn Fn(&Verdict) -> f64| {
         half.iter().map(|j| f(&j.result)).sum::<f64>() / half.len() as f64
     };
     format!(
@@ -337,7 +326,7 @@ struct Ranking<'a> {
     snapshots: Vec<(&'a str, Vec<&'a EvalResult>)>,
     /// Per snapshot, its own discriminator on its mean-action flat walking and on the clips
     /// (empty without AMP).
-    discriminator: Vec<(&'a str, &'a Judged)>,
+    discriminator: Vec<(&'a str, &'a Verdict)>,
 }
 
 /// The ranking at the end of `drdp expert train`: every snapshot on every target and

@@ -283,7 +283,22 @@ pub struct DiscriminatorView {
     pub judged_reference: f64,
 }
 
+/// A trained discriminator's verdict on a policy's transitions beside the clips'.
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
+pub struct Verdict {
+    pub policy: DiscriminatorView,
+    pub reference: DiscriminatorView,
+}
+
 impl TrainedDiscriminator {
+    /// Scores raw `policy` and `reference` pairs (normalized with `norm`).
+    pub fn verdict(&self, policy: &[f32], reference: &[f32], norm: &Normalizer) -> Verdict {
+        Verdict {
+            policy: self.view(policy, norm),
+            reference: self.view(reference, norm),
+        }
+    }
+
     /// Loads the discriminator of `checkpoint` (a `checkpoint/` folder) with `hidden` layers.
     pub fn load(
         checkpoint: &Path,

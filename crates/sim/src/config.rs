@@ -75,6 +75,14 @@ fn positive(key: &str, v: f64) -> Result<()> {
     }
 }
 
+fn probability(key: &str, v: f64) -> Result<()> {
+    if (0.0..=1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(config_err(key, "must lie in [0, 1]"))
+    }
+}
+
 fn non_negative(key: &str, v: f64) -> Result<()> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
@@ -525,30 +533,16 @@ impl CommandConfig {
         self.lin_vel_y_mps.validate("commands.lin_vel_y_mps")?;
         self.ang_vel_yaw_radps
             .validate("commands.ang_vel_yaw_radps")?;
-        if !(0.0..=1.0).contains(&self.standing_fraction) {
-            return Err(config_err(
-                "commands.standing_fraction",
-                "must lie in [0, 1]",
-            ));
-        }
-        if !(0.0..=1.0).contains(&self.axis_zero_fraction) {
-            return Err(config_err(
-                "commands.axis_zero_fraction",
-                "must lie in [0, 1]",
-            ));
-        }
-        if !(0.0..=1.0).contains(&self.turn_in_place_fraction) {
-            return Err(config_err(
-                "commands.turn_in_place_fraction",
-                "must lie in [0, 1]",
-            ));
-        }
-        if !(0.0..=1.0).contains(&self.reference_command_fraction) {
-            return Err(config_err(
-                "commands.reference_command_fraction",
-                "must lie in [0, 1]",
-            ));
-        }
+        probability("commands.standing_fraction", self.standing_fraction)?;
+        probability("commands.axis_zero_fraction", self.axis_zero_fraction)?;
+        probability(
+            "commands.turn_in_place_fraction",
+            self.turn_in_place_fraction,
+        )?;
+        probability(
+            "commands.reference_command_fraction",
+            self.reference_command_fraction,
+        )?;
         positive("commands.resample_interval_s", self.resample_interval_s)
     }
 }
@@ -1086,9 +1080,7 @@ impl Default for InitStateConfig {
 impl InitStateConfig {
     fn validate(&self) -> Result<()> {
         let k = "randomization.init_state";
-        if !(0.0..=1.0).contains(&self.noise_prob) {
-            return Err(config_err(format!("{k}.noise_prob"), "must lie in [0, 1]"));
-        }
+        probability(&format!("{k}.noise_prob"), self.noise_prob)?;
         non_negative(
             &format!("{k}.joint_pos_noise_rad"),
             self.joint_pos_noise_rad,
