@@ -510,6 +510,24 @@ pub struct CommandConfig {
     /// not written when 0.
     #[serde(skip_serializing_if = "is_default")]
     pub reference_command_fraction: f64,
+    /// Probability that a (non-standing) resampled command holds a heading instead of a yaw
+    /// rate (legged_gym's `heading_command`): a heading target is drawn within ±π of the
+    /// robot's heading, and at every control step the yaw-rate command — what the policy
+    /// sees and the yaw term tracks — is `heading_gain` × the heading error (wrapped to ±π),
+    /// clipped to `ang_vel_yaw_radps`. A robot that does not turn keeps being asked to, one
+    /// that turns is asked for less as it nears the target, and one that drifts off a
+    /// straight walk is asked to turn back. Drawn after every other command draw. Default 0
+    /// (SPEC §2: yaw-rate commands); not written when 0.
+    #[serde(skip_serializing_if = "is_default")]
+    pub heading_fraction: f64,
+    /// Yaw-rate command per radian of heading error (1/s) under `heading_fraction`;
+    /// legged_gym's 0.5. Not written when 0.5.
+    #[serde(skip_serializing_if = "is_default_heading_gain")]
+    pub heading_gain: f64,
+}
+
+fn is_default_heading_gain(x: &f64) -> bool {
+    *x == CommandConfig::default().heading_gain
 }
 
 impl Default for CommandConfig {
@@ -523,6 +541,8 @@ impl Default for CommandConfig {
             axis_zero_fraction: 0.0,
             turn_in_place_fraction: 0.0,
             reference_command_fraction: 0.0,
+            heading_fraction: 0.0,
+            heading_gain: 0.5,
         }
     }
 }
@@ -543,6 +563,8 @@ impl CommandConfig {
             "commands.reference_command_fraction",
             self.reference_command_fraction,
         )?;
+        probability("commands.heading_fraction", self.heading_fraction)?;
+        positive("commands.heading_gain", self.heading_gain)?;
         positive("commands.resample_interval_s", self.resample_interval_s)
     }
 }
@@ -1208,6 +1230,16 @@ mod tests {
     }
 
     #[test]
+    fn the_heading_keys_are_written_only_when_not_their_defaults() {
+        let on = check_late_key(
+            &["heading_fraction", "heading_gain"],
+            "[commands]\nheading_fraction = 0.5\nheading_gain = 1.0\n",
+        );
+        assert_eq!(on.commands.heading_fraction, 0.5);
+        assert_eq!(on.commands.heading_gain, 1.0);
+    }
+
+    #[test]
     fn the_turning_air_time_key_is_written_only_when_on() {
         let on = check_late_key(
             &["feet_air_time_when_turning"],
@@ -1276,6 +1308,11 @@ mod tests {
                 "[commands]\nreference_command_fraction = -0.2\n",
                 "commands.reference_command_fraction",
             ),
+            (
+                "[commands]\nheading_fraction = 1.01\n",
+                "commands.heading_fraction",
+            ),
+            ("[commands]\nheading_gain = 0\n", "commands.heading_gain"),
             ("[rewards]\ntracking_sigma = 0\n", "rewards.tracking_sigma"),
             (
                 "[rewards]\ntracking_kernel = \"laplace\"\n",

@@ -111,6 +111,9 @@ pub struct H1Env {
     torque_limit: [f64; NUM_JOINTS],
     q_des: [f64; NUM_JOINTS],
     command: [f64; 3],
+    /// The heading (world yaw, rad, unwrapped) the command holds under
+    /// `commands.heading_fraction`; the yaw-rate command follows it every step.
+    heading_target: Option<f64>,
     last_action: [f32; NUM_JOINTS],
     last_dof_vel: [f64; NUM_JOINTS],
     /// Seconds each foot (left, right) has been off the ground, and its contact last step.
@@ -169,6 +172,7 @@ impl H1Env {
             torque_limit: [0.0; NUM_JOINTS],
             q_des: [0.0; NUM_JOINTS],
             command: [0.0; 3],
+            heading_target: None,
             last_action: [0.0; NUM_JOINTS],
             last_dof_vel: [0.0; NUM_JOINTS],
             feet_air_time: [0.0; 2],
@@ -251,6 +255,7 @@ impl H1Env {
         if let Some(command) = reference_command.filter(|_| p > 0.0) {
             if self.rng.random_bool(p) {
                 self.command = command;
+                self.heading_target = None;
             }
         }
         let qvel = self.data.qvel();
@@ -346,12 +351,29 @@ impl H1Env {
     }
 
     fn resample_command(&mut self) {
+        self.heading_target = None;
         let c = &self.shared.cfg.commands;
+        let (standing, p) = (c.standing_fraction, c.heading_fraction);
         // Drawn only when on, so configs without it keep their exact random streams.
-        if c.standing_fraction > 0.0 && self.rng.random_bool(c.standing_fraction) {
+        if standing > 0.0 && self.rng.random_bool(standing) {
             self.command = [0.0; 3];
             return;
         }
+        self.draw_moving_command();
+        // Drawn only when on, after every other draw (other configs keep their streams).
+        if p > 0.0 && self.rng.random_bool(p) {
+            let offset = self
+                .rng
+                .random_range(-std::f64::consts::PI..std::f64::consts::PI);
+            self.heading_target = Some(self.heading() + offset);
+            self.follow_heading();
+        }
+    }
+
+    /// A non-standing command: a turn in place (`turn_in_place_fraction`) or a draw from the
+    /// command box with each component zeroed with `axis_zero_fraction`.
+    fn draw_moving_command(&mut self) {
+        let c = &self.shared.cfg.commands;
         // Drawn only when on, as the standing draw.
         let turn = c.turn_in_place_fraction > 0.0 && self.rng.random_bool(c.turn_in_place_fraction);
         let mut draw = |r: &crate::config::Range| {
@@ -384,6 +406,30 @@ impl H1Env {
     /// next resampling.
     pub fn set_command(&mut self, command: [f64; 3]) {
         self.command = command;
+        self.heading_target = None;
+    }
+
+    /// The base's heading: world yaw (rad).
+    fn heading(&self) -> f64 {
+        let q = self.data.qpos();
+        crate::math::yaw(&[q[3], q[4], q[5], q[6]])
+    }
+
+    /// Under a heading command, sets the yaw-rate command from the heading error:
+    /// gain × wrap(target − heading), clipped to the yaw-rate range (legged_gym).
+    fn follow_heading(&mut self) {
+        let Some(target) = self.heading_target else {
+            return;
+        };
+        let c = &self.shared.cfg.commands;
+        let error = wrap_angle(target - self.heading());
+        let r = &c.ang_vel_yaw_radps;
+        self.command[2] = (c.heading_gain * error).clamp(r.min, r.max);
+    }
+
+    /// The heading target of the current command, if it holds one (`heading_fraction`).
+    pub fn heading_target(&self) -> Option<f64> {
+        self.heading_target
     }
 
     /// Adds a horizontal velocity change to the base (world frame, m/s).
@@ -422,6 +468,8 @@ impl H1Env {
         }
         if self.step % self.command_steps == 0 {
             self.resample_command();
+        } else {
+            self.follow_heading();
         }
 
         self.step_action_rate = a
@@ -750,4 +798,10 @@ pub(crate) fn check_len(what: &str, got: usize, want: usize) -> Result<()> {
         )));
     }
     Ok(())
+}
+
+/// An angle wrapped to [−π, π).
+fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    (a + PI).rem_euclid(TAU) - PI
 }

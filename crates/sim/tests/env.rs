@@ -548,6 +548,102 @@ fn turn_in_place_fraction_sets_the_share_of_pure_turns() {
     );
 }
 
+/// The base's world yaw (rad).
+fn heading(env: &H1Env) -> f64 {
+    let q = env.data().qpos();
+    drdp_sim::math::yaw(&[q[3], q[4], q[5], q[6]])
+}
+
+fn wrapped(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    (a + PI).rem_euclid(TAU) - PI
+}
+
+#[test]
+fn heading_commands_ask_for_the_yaw_rate_that_closes_the_heading_error() {
+    let mut cfg = config(&[]);
+    cfg.commands.heading_fraction = 1.0;
+    cfg.commands.heading_gain = 0.5;
+    cfg.commands.ang_vel_yaw_radps = Range::new(-1.0, 1.0);
+    let mut env = H1Env::new(shared(cfg), 0, 0);
+    let expected = |env: &H1Env| {
+        let target = env.heading_target().expect("a heading command");
+        (0.5 * wrapped(target - heading(env))).clamp(-1.0, 1.0)
+    };
+    let (mut clipped, mut left, n) = (0, 0, 400);
+    for _ in 0..n {
+        env.reset();
+        let c = env.command();
+        let target = env.heading_target().expect("every command holds a heading");
+        // Within ±π of the start heading, both ways.
+        let offset = target - heading(&env);
+        assert!((-std::f64::consts::PI..std::f64::consts::PI).contains(&offset));
+        left += (offset > 0.0) as usize;
+        assert!((c[2] - expected(&env)).abs() < 1e-12, "{c:?}");
+        clipped += (c[2].abs() == 1.0) as usize;
+    }
+    // 0.5·|offset| > 1 for |offset| > 2 rad: (π − 2)/π ≈ 36 % of the draws.
+    let share = clipped as f64 / n as f64;
+    assert!((share - 0.36).abs() < 0.07, "clipped share {share}");
+    assert!(
+        (left as f64 / n as f64 - 0.5).abs() < 0.08,
+        "left {left} of {n}"
+    );
+
+    // The command follows the robot's heading step by step: turn the base by hand to
+    // 0.3 rad short of the target and the next step asks for ~0.15 rad/s.
+    env.reset();
+    let target = env.heading_target().unwrap();
+    {
+        let d = env.data_mut();
+        let q = drdp_sim::math::quat_from_yaw(target - 0.3);
+        d.qpos_mut()[3..7].copy_from_slice(&q);
+        d.forward();
+    }
+    let zero = vec![0.0f32; ACTION_DIM];
+    env.step(&zero);
+    let c = env.command();
+    assert!((c[2] - expected(&env)).abs() < 1e-12);
+    assert!((c[2] - 0.15).abs() < 0.02, "{c:?}");
+    // Past the target: turn back.
+    {
+        let d = env.data_mut();
+        let q = drdp_sim::math::quat_from_yaw(target + 0.4);
+        d.qpos_mut()[3..7].copy_from_slice(&q);
+        d.forward();
+    }
+    env.step(&zero);
+    assert!((env.command()[2] + 0.2).abs() < 0.02, "{:?}", env.command());
+    // A command set by hand holds its own yaw rate.
+    env.set_command([0.5, 0.0, 0.3]);
+    assert!(env.heading_target().is_none());
+    env.step(&zero);
+    assert_eq!(env.command(), [0.5, 0.0, 0.3]);
+}
+
+#[test]
+fn the_heading_fraction_sets_the_share_of_heading_commands() {
+    for (p, lo, hi) in [(0.0, 0.0, 0.0), (0.5, 0.42, 0.58)] {
+        let mut cfg = config(&[]);
+        cfg.commands.heading_fraction = p;
+        cfg.commands.standing_fraction = 0.1;
+        let mut env = H1Env::new(shared(cfg), 1, 0);
+        let (mut heading, mut standing, n) = (0usize, 0usize, 500);
+        for _ in 0..n {
+            env.reset();
+            if env.command() == [0.0; 3] {
+                standing += 1;
+                // Standing holds no heading: it stands still, whatever its heading.
+                assert!(env.heading_target().is_none());
+            }
+            heading += env.heading_target().is_some() as usize;
+        }
+        let moving = (n - standing) as f64;
+        let share = heading as f64 / moving;
+        assert!((lo..=hi).contains(&share), "p {p}: heading share {share}");
+    }
+}
+
 /// Bodies whose geoms touched the terrain during 4 s of a limp robot (no torque: it
 /// collapses onto the rough ground), and the pelvis height at every physics step.
 fn collapse_on_terrain(contacts: config::TerrainContacts) -> (Vec<String>, Vec<f64>) {
