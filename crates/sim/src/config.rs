@@ -664,6 +664,15 @@ pub struct RewardConfig {
     /// make the policy turn.
     #[serde(skip_serializing_if = "is_default")]
     pub tracking_filter_s: f64,
+    /// The yaw term's own filter time constant (s), when set; `tracking_filter_s` for both
+    /// terms when not (the default, not written). Why: the gait twists the pelvis every
+    /// step (the mean-action walk at 1 m/s straight has 0.1–0.5 rad/s of instantaneous yaw
+    /// error at a mean yaw rate of ~0), and while that twist is as large as the commanded
+    /// rate the instantaneous yaw term hardly changes with the mean turn rate: filtering
+    /// yaw alone (the stride at ~2.9 Hz passes a 0.5 s filter at ~1/9) makes turning pay,
+    /// without smoothing the linear term the forward walk is tracked on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub yaw_tracking_filter_s: Option<f64>,
     /// The two tracking terms' kernel: `exponential` (the default, paper eq. 1) or `gaussian`
     /// (legged_gym's exp(−e²/σ)). Added because under exp(−e) standing still under a
     /// turn-in-place command keeps much of the yaw term while the stepping it takes to turn
@@ -699,6 +708,7 @@ impl Default for RewardConfig {
             feet_air_time_when_turning: false,
             feet_air_time_rule: FeetAirTimeRule::LeggedGym,
             tracking_filter_s: 0.0,
+            yaw_tracking_filter_s: None,
             tracking_kernel: TrackingKernel::Exponential,
             tracking_sigma: LEGGED_GYM_TRACKING_SIGMA,
         }
@@ -708,6 +718,9 @@ impl Default for RewardConfig {
 impl RewardConfig {
     fn validate(&self) -> Result<()> {
         non_negative("rewards.tracking_filter_s", self.tracking_filter_s)?;
+        if let Some(tau) = self.yaw_tracking_filter_s {
+            non_negative("rewards.yaw_tracking_filter_s", tau)?;
+        }
         positive("rewards.tracking_sigma", self.tracking_sigma)
     }
 }
@@ -1267,6 +1280,11 @@ mod tests {
             "[rewards]\ntracking_filter_s = 0.3\n",
         );
         assert_eq!(on.rewards.tracking_filter_s, 0.3);
+        let yaw = check_late_key(
+            &["yaw_tracking_filter_s"],
+            "[rewards]\nyaw_tracking_filter_s = 0.5\n",
+        );
+        assert_eq!(yaw.rewards.yaw_tracking_filter_s, Some(0.5));
     }
 
     #[test]
@@ -1303,6 +1321,10 @@ mod tests {
             (
                 "[rewards]\ntracking_filter_s = -0.1\n",
                 "rewards.tracking_filter_s",
+            ),
+            (
+                "[rewards]\nyaw_tracking_filter_s = -0.5\n",
+                "rewards.yaw_tracking_filter_s",
             ),
             (
                 "[commands]\nreference_command_fraction = -0.2\n",

@@ -578,14 +578,22 @@ impl H1Env {
     /// the same time constant whatever the policy rate).
     fn track_velocity(&mut self) {
         let v = self.base_velocity_planar();
-        let tau = self.shared.cfg.rewards.tracking_filter_s;
-        if tau == 0.0 {
-            self.tracked_velocity = v;
-            return;
-        }
-        let alpha = 1.0 - (-self.shared.cfg.control.policy_dt_s() / tau).exp();
-        for (f, v) in self.tracked_velocity.iter_mut().zip(v) {
-            *f += alpha * (v - *f);
+        let w = &self.shared.cfg.rewards;
+        let tau = w.tracking_filter_s;
+        let yaw_tau = w.yaw_tracking_filter_s.unwrap_or(tau);
+        let dt = self.shared.cfg.control.policy_dt_s();
+        // Exact first-order discretization; τ = 0 passes the velocity through.
+        let alpha = |tau: f64| match tau {
+            0.0 => 1.0,
+            tau => 1.0 - (-dt / tau).exp(),
+        };
+        for (k, (f, v)) in self.tracked_velocity.iter_mut().zip(v).enumerate() {
+            let a = alpha(if k == 2 { yaw_tau } else { tau });
+            if a == 1.0 {
+                *f = v;
+            } else {
+                *f += a * (v - *f);
+            }
         }
     }
 

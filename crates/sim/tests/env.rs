@@ -709,10 +709,23 @@ fn tracking_terms_follow(
     kernel: TrackingKernel,
     by_hand: TrackingKernel,
 ) -> (f64, f64) {
+    let (err, gap, _) = tracking_terms_follow_with(filter_s, None, kernel, by_hand);
+    (err, gap)
+}
+
+/// As `tracking_terms_follow`, with the yaw term's own filter `yaw_filter_s`; also returns
+/// the largest gap between the linear term and the one of the instantaneous velocities.
+fn tracking_terms_follow_with(
+    filter_s: f64,
+    yaw_filter_s: Option<f64>,
+    kernel: TrackingKernel,
+    by_hand: TrackingKernel,
+) -> (f64, f64, f64) {
     let mut cfg = config(&[]);
     cfg.rewards.tracking_lin_vel = 1.0;
     cfg.rewards.tracking_ang_vel = 1.0;
     cfg.rewards.tracking_filter_s = filter_s;
+    cfg.rewards.yaw_tracking_filter_s = yaw_filter_s;
     cfg.rewards.tracking_kernel = kernel;
     cfg.rewards.tracking_sigma = 0.3;
     let dt = cfg.control.policy_dt_s();
@@ -722,14 +735,19 @@ fn tracking_terms_follow(
         [lin[0], lin[1], ang[2]]
     };
     let mut f = planar(&env);
-    let alpha = match filter_s {
+    let alpha = |tau: f64| match tau {
         0.0 => 1.0,
         tau => 1.0 - (-dt / tau).exp(),
     };
+    let alphas = [
+        alpha(filter_s),
+        alpha(filter_s),
+        alpha(yaw_filter_s.unwrap_or(filter_s)),
+    ];
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     // Worst gap between the terms and the hand-filtered velocities, and between the
     // terms and the instantaneous ones (the filter must make a difference).
-    let (mut err, mut gap) = (0.0f64, 0.0f64);
+    let (mut err, mut gap, mut lin_gap) = (0.0f64, 0.0f64, 0.0f64);
     for step in 0..60 {
         // A jittery action: the pelvis shakes, as under exploration noise.
         let a: Vec<f32> = (0..ACTION_DIM)
@@ -743,7 +761,7 @@ fn tracking_terms_follow(
         );
         let v = planar(&env);
         for k in 0..3 {
-            f[k] += alpha * (v[k] - f[k]);
+            f[k] += alphas[k] * (v[k] - f[k]);
         }
         let c = env.command();
         let k = |e: f64| match by_hand {
@@ -758,8 +776,9 @@ fn tracking_terms_follow(
         );
         err = err.max((tl - lin(f)).abs()).max((ta - ang(f)).abs());
         gap = gap.max((ta - ang(v)).abs());
+        lin_gap = lin_gap.max((tl - lin(v)).abs());
     }
-    (err, gap)
+    (err, gap, lin_gap)
 }
 
 #[test]
@@ -773,6 +792,21 @@ fn tracking_filter_low_passes_the_velocities_the_tracking_terms_see() {
     // Off (the default): the instantaneous velocities, as paper eq. 1.
     let (err, gap) = tracking_terms_follow(0.0, Exp, Exp);
     assert!(err < 1e-5 && gap < 1e-5, "{err} {gap}");
+    // The yaw term on its own filter: yaw low-passed, the linear term instantaneous.
+    let (err, gap, lin_gap) = tracking_terms_follow_with(0.0, Some(0.5), Exp, Exp);
+    assert!(
+        err < 1e-5,
+        "terms off the hand-filtered velocities by {err}"
+    );
+    assert!(gap > 0.05, "yaw term within {gap} of the instantaneous one");
+    assert!(lin_gap < 1e-5, "linear term filtered: {lin_gap}");
+    // And the other way: linear filtered, yaw instantaneous.
+    let (err, gap, lin_gap) = tracking_terms_follow_with(0.3, Some(0.0), Exp, Exp);
+    assert!(err < 1e-5 && gap < 1e-5, "{err} {gap}");
+    assert!(
+        lin_gap > 0.01,
+        "linear term within {lin_gap} of the instantaneous one"
+    );
 }
 
 #[test]
