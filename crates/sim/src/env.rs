@@ -125,7 +125,8 @@ pub struct H1Env {
     step_action_rate: f64,
     step_air_time: f64,
     /// The base velocities the tracking terms see (vx, vy, ω_z; base frame): low-passed with
-    /// `rewards.tracking_filter_s`, the instantaneous ones when it is 0.
+    /// `rewards.tracking_filter_s` (ω_z with `rewards.yaw_tracking_filter_s` when set), the
+    /// instantaneous ones when it is 0.
     tracked_velocity: [f64; 3],
     step: u32,
     episode_steps: u32,
