@@ -5,7 +5,7 @@
 use crate::config::SimConfig;
 use crate::error::{Result, SimError};
 use crate::init_state::{DefaultPose, InitStateSource};
-use crate::math::{quat_from_yaw, quat_mul, quat_to_mat, roll_pitch, rotate_inverse};
+use crate::math::{quat_from_yaw, quat_mul, quat_to_mat, roll_pitch, rotate_inverse, wrap_angle};
 use crate::model::{build_model, Ground, H1Layout, H1Model, NUM_JOINTS, QPOS_JOINTS, QVEL_JOINTS};
 use crate::obs_layout::{ObsLayout, PrivilegedLayout};
 use crate::randomization::{EpisodeParams, InitStateParams, Kick};
@@ -128,6 +128,9 @@ pub struct H1Env {
     /// `rewards.tracking_filter_s` (ω_z with `rewards.yaw_tracking_filter_s` when set), the
     /// instantaneous ones when it is 0.
     tracked_velocity: [f64; 3],
+    /// The low-pass gains per control step of (vx, vy, ω_z): 1 passes the velocity through.
+    /// Fixed by the config, so computed once.
+    tracking_alpha: [f64; 3],
     step: u32,
     episode_steps: u32,
     command_steps: u32,
@@ -147,6 +150,7 @@ impl H1Env {
             .then(|| Heightmap::flat(&shared.cfg.randomization.terrain));
         let cfg = &shared.cfg;
         let dt = cfg.control.policy_dt_s();
+        let tracking_alpha = tracking_alpha(&cfg.rewards, dt);
         let episode_steps = cfg.episode_steps();
         let command_steps = ((cfg.commands.resample_interval_s / dt).round() as u32).max(1);
         let push_steps = ((cfg.randomization.perturbations.interval_s / dt).round() as u32).max(1);
@@ -182,6 +186,7 @@ impl H1Env {
             step_action_rate: 0.0,
             step_air_time: 0.0,
             tracked_velocity: [0.0; 3],
+            tracking_alpha,
             step: 0,
             episode_steps,
             command_steps,
@@ -412,8 +417,7 @@ impl H1Env {
 
     /// The base's heading: world yaw (rad).
     fn heading(&self) -> f64 {
-        let q = self.data.qpos();
-        crate::math::yaw(&[q[3], q[4], q[5], q[6]])
+        crate::math::yaw(&self.base_quat())
     }
 
     /// Under a heading command, sets the yaw-rate command from the heading error:
@@ -579,17 +583,12 @@ impl H1Env {
     /// the same time constant whatever the policy rate).
     fn track_velocity(&mut self) {
         let v = self.base_velocity_planar();
-        let w = &self.shared.cfg.rewards;
-        let tau = w.tracking_filter_s;
-        let yaw_tau = w.yaw_tracking_filter_s.unwrap_or(tau);
-        let dt = self.shared.cfg.control.policy_dt_s();
-        // Exact first-order discretization; τ = 0 passes the velocity through.
-        let alpha = |tau: f64| match tau {
-            0.0 => 1.0,
-            tau => 1.0 - (-dt / tau).exp(),
-        };
-        for (k, (f, v)) in self.tracked_velocity.iter_mut().zip(v).enumerate() {
-            let a = alpha(if k == 2 { yaw_tau } else { tau });
+        for ((f, v), &a) in self
+            .tracked_velocity
+            .iter_mut()
+            .zip(v)
+            .zip(&self.tracking_alpha)
+        {
             if a == 1.0 {
                 *f = v;
             } else {
@@ -799,6 +798,18 @@ impl H1Env {
     }
 }
 
+/// The tracking filter's gain per control step `dt` for vx, vy (`tracking_filter_s`) and ω_z
+/// (`yaw_tracking_filter_s`, else the same): the exact first-order discretization, 1 for τ = 0.
+fn tracking_alpha(w: &crate::config::RewardConfig, dt: f64) -> [f64; 3] {
+    let alpha = |tau: f64| match tau {
+        0.0 => 1.0,
+        tau => 1.0 - (-dt / tau).exp(),
+    };
+    let tau = w.tracking_filter_s;
+    let lin = alpha(tau);
+    [lin, lin, alpha(w.yaw_tracking_filter_s.unwrap_or(tau))]
+}
+
 /// Checks a flat action buffer's length.
 pub(crate) fn check_len(what: &str, got: usize, want: usize) -> Result<()> {
     if got != want {
@@ -807,10 +818,4 @@ pub(crate) fn check_len(what: &str, got: usize, want: usize) -> Result<()> {
         )));
     }
     Ok(())
-}
-
-/// An angle wrapped to [−π, π).
-fn wrap_angle(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    (a + PI).rem_euclid(TAU) - PI
 }

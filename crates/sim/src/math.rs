@@ -46,6 +46,12 @@ pub fn yaw(q: &[f64; 4]) -> f64 {
     (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
 }
 
+/// An angle wrapped to [−π, π).
+pub fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    (a + PI).rem_euclid(TAU) - PI
+}
+
 /// Hamilton product a ⊗ b.
 pub fn quat_mul(a: &[f64; 4], b: &[f64; 4]) -> [f64; 4] {
     [

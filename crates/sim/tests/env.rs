@@ -554,11 +554,6 @@ fn heading(env: &H1Env) -> f64 {
     drdp_sim::math::yaw(&[q[3], q[4], q[5], q[6]])
 }
 
-fn wrapped(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
-    (a + PI).rem_euclid(TAU) - PI
-}
-
 #[test]
 fn heading_commands_ask_for_the_yaw_rate_that_closes_the_heading_error() {
     let mut cfg = config(&[]);
@@ -568,7 +563,7 @@ fn heading_commands_ask_for_the_yaw_rate_that_closes_the_heading_error() {
     let mut env = H1Env::new(shared(cfg), 0, 0);
     let expected = |env: &H1Env| {
         let target = env.heading_target().expect("a heading command");
-        (0.5 * wrapped(target - heading(env))).clamp(-1.0, 1.0)
+        (0.5 * drdp_sim::math::wrap_angle(target - heading(env))).clamp(-1.0, 1.0)
     };
     let (mut clipped, mut left, n) = (0, 0, 400);
     for _ in 0..n {
