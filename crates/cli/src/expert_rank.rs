@@ -43,10 +43,13 @@ impl Case {
     }
 }
 
-/// A result's error: linear tracking (m/s) plus the yaw-rate error (rad/s) — turning in
-/// place has no linear velocity to miss.
+/// A result's error: linear tracking (m/s) plus the turn-rate error (rad/s) — turning in
+/// place has no linear velocity to miss. The turn-rate error (the heading's drift from the
+/// commanded one), not the instantaneous yaw-rate error: a gait whose pelvis twists with
+/// every step but turns as asked would otherwise lose to one that twists less and turns less
+/// (BENCHMARKS, session 21).
 fn error(r: &EvalResult) -> f64 {
-    r.metrics.tracking + r.yaw_rate_error
+    r.metrics.tracking + r.turn_rate_error
 }
 
 /// The index of the best snapshot, given each one's results on every case: the lowest mean
@@ -167,8 +170,8 @@ fn evaluate_snapshots(run: &Path, case: &Case, episodes: &Episodes) -> Result<Ve
         episodes.envs,
         episodes.seed
     );
-    // A result written before evaluations measured the yaw-rate error would count as 0.
-    let keep = |l: &str| l.contains("\"yaw_rate_error\"");
+    // A result written before evaluations measured the turn-rate error would count as 0.
+    let keep = |l: &str| l.contains("\"turn_rate_error\"");
     per_snapshot(run, &cache, &case.label(), keep, |path| {
         let mut policy = ExpertPolicy::load(path)
             .with_context(|| format!("loading the expert from {}", path.display()))?;
@@ -251,13 +254,21 @@ fn judged_summary(judged: &[Cached<Verdict>]) -> String {
     )
 }
 
-/// One table row's metrics: "success  tracking  yaw error  smoothness  (vx, vy, yaw rate)".
+/// One table row's metrics: "success  tracking  turn error  yaw error  smoothness  (vx, vy,
+/// yaw rate)".
 fn row(r: &EvalResult) -> String {
     let m = &r.metrics;
     let v = r.mean_velocity_xy;
     format!(
-        "{:>7.3}  {:>12.3}  {:>13.3}  {:>10.1}  ({:.3}, {:.3}, {:.3})",
-        m.success_rate, m.tracking, r.yaw_rate_error, m.smoothness, v[0], v[1], r.mean_yaw_rate
+        "{:>7.3}  {:>12.3}  {:>14.3}  {:>13.3}  {:>10.1}  ({:.3}, {:.3}, {:.3})",
+        m.success_rate,
+        m.tracking,
+        r.turn_rate_error,
+        r.yaw_rate_error,
+        m.smoothness,
+        v[0],
+        v[1],
+        r.mean_yaw_rate
     )
 }
 
@@ -300,7 +311,7 @@ pub fn rank(a: RankArgs) -> Result<()> {
             a.episodes.envs,
             a.episodes.seed
         );
-        println!("  snapshot   success  tracking m/s  yaw err rad/s  smoothness  mean (vx, vy, yaw rate)");
+        println!("  snapshot   success  tracking m/s  turn err rad/s  yaw err rad/s  smoothness  mean (vx, vy, yaw rate)");
         for (i, r) in done.iter().enumerate() {
             let mark = if Some(i) == best { "*" } else { " " };
             println!("{mark} {:<10} {}", r.snapshot, row(&r.result));
@@ -372,7 +383,7 @@ pub fn rank_run(
     let judged = judge_snapshots(run, expert, &episodes)?;
     let mut table = format!(
         "{} snapshots of {} ({} envs per case, validation seed {}; best: lowest mean error — \
-         tracking m/s + yaw-rate error rad/s — with success ≥ {} on every case)\n\n| snapshot |",
+         tracking m/s + turn-rate error rad/s — with success ≥ {} on every case)\n\n| snapshot |",
         names.len(),
         run.display(),
         cfg.envs,
@@ -381,7 +392,7 @@ pub fn rank_run(
     );
     for c in &cases {
         table += &format!(
-            " {0} success | {0} tracking m/s | {0} yaw err rad/s | {0} smoothness |",
+            " {0} success | {0} tracking m/s | {0} turn err rad/s | {0} yaw err rad/s | {0} smoothness |",
             c.label()
         );
     }
@@ -391,7 +402,7 @@ pub fn rank_run(
     let judged_cols = if judged.is_some() { "---|---|" } else { "" };
     table += &format!(
         "\n|---|{}{judged_cols}\n",
-        "---|---|---|---|".repeat(cases.len())
+        "---|---|---|---|---|".repeat(cases.len())
     );
     for (i, name) in names.iter().enumerate() {
         let mark = if i == best { " (best)" } else { "" };
@@ -399,8 +410,8 @@ pub fn rank_run(
         for r in &results[i] {
             let m = &r.metrics;
             table += &format!(
-                " {:.3} | {:.3} | {:.3} | {:.1} |",
-                m.success_rate, m.tracking, r.yaw_rate_error, m.smoothness
+                " {:.3} | {:.3} | {:.3} | {:.3} | {:.1} |",
+                m.success_rate, m.tracking, r.turn_rate_error, r.yaw_rate_error, m.smoothness
             );
         }
         if let Some(j) = &judged {
@@ -469,13 +480,19 @@ mod tests {
     }
 
     #[test]
-    fn best_snapshot_counts_the_yaw_rate_error() {
-        // Same linear tracking; snapshot 0 ignores a turning command (yaw error 0.5).
+    fn best_snapshot_counts_the_turn_rate_error() {
+        // Same linear tracking; snapshot 0 ignores a turning command (turn error 0.5).
         let mut stands = result(1.0, 0.10);
-        stands.yaw_rate_error = 0.5;
+        (stands.turn_rate_error, stands.yaw_rate_error) = (0.5, 0.5);
         let mut turns = result(1.0, 0.12);
-        turns.yaw_rate_error = 0.1;
+        (turns.turn_rate_error, turns.yaw_rate_error) = (0.1, 0.1);
         let rs = vec![vec![&stands], vec![&turns]];
+        assert_eq!(best_snapshot(&rs, 0.95), Some(1));
+        // A twist within the stride (yaw-rate error) does not count against a turn that
+        // follows the command on average.
+        let mut twists = result(1.0, 0.12);
+        (twists.turn_rate_error, twists.yaw_rate_error) = (0.02, 0.6);
+        let rs = vec![vec![&turns], vec![&twists]];
         assert_eq!(best_snapshot(&rs, 0.95), Some(1));
     }
 

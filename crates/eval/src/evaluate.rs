@@ -34,6 +34,11 @@ pub struct EvalResult {
     pub yaw_rate_error: f64,
     #[serde(default)]
     pub mean_yaw_rate: f64,
+    /// Mean over episodes of |mean over steps of (ω_z − ω̂_z)| (rad/s): the heading's drift
+    /// from the commanded one, blind to the stride's twist that `yaw_rate_error` counts.
+    /// Absent (0) from older results.
+    #[serde(default)]
+    pub turn_rate_error: f64,
     /// How it walks (`gait`): none when no episode stepped. Absent from results written
     /// before it existed.
     #[serde(default)]
@@ -50,7 +55,7 @@ impl std::fmt::Display for EvalResult {
         let m = &self.metrics;
         write!(
             f,
-            "{} on {}: success {:.3} ± {:.3}, tracking {:.3} ± {:.3} m/s, smoothness {:.2} ± {:.2} ({} episodes; mean velocity ({:.3}, {:.3}) m/s; yaw rate {:.3} rad/s, error {:.3})",
+            "{} on {}: success {:.3} ± {:.3}, tracking {:.3} ± {:.3} m/s, smoothness {:.2} ± {:.2} ({} episodes; mean velocity ({:.3}, {:.3}) m/s; yaw rate {:.3} rad/s, error {:.3}, turn-rate error {:.3})",
             self.policy,
             self.target.name(),
             m.success_rate,
@@ -63,7 +68,8 @@ impl std::fmt::Display for EvalResult {
             self.mean_velocity_xy[0],
             self.mean_velocity_xy[1],
             self.mean_yaw_rate,
-            self.yaw_rate_error
+            self.yaw_rate_error,
+            self.turn_rate_error
         )?;
         match &self.gait {
             Some(g) => write!(f, "; {g}")?,
@@ -202,6 +208,7 @@ pub fn evaluate_against(
         mean_velocity_xy: [0, 1].map(|i| mean_of(&|e| e.mean_velocity()[i])),
         yaw_rate_error: mean_of(&|e| e.yaw_rate_error()),
         mean_yaw_rate: mean_of(&|e| e.mean_velocity()[2]),
+        turn_rate_error: mean_of(&|e| e.turn_rate_error()),
         gait: GaitSummary::of(&gaits),
         style: reference.and_then(|r| r.distance(&pairs)),
     })

@@ -4,7 +4,9 @@
 //! - tracking: mean over the episode's steps of ‖v_xy − v̂_xy‖ (m/s);
 //!   beside it, not in the study's tables: the yaw-rate error, mean of |ω_z − ω̂_z| (rad/s) —
 //!   a policy that stands still under a pure turning command tracks its zero linear velocity;
-//!   this is what catches it;
+//!   this is what catches it; and the turn-rate error, |mean of (ω_z − ω̂_z)| over the
+//!   episode (rad/s): how far the heading drifts from the commanded one per second, blind to
+//!   the pelvis twisting to and fro within each stride, which the yaw-rate error counts;
 //! - smoothness: Σ_t ‖a_t − a_{t−1}‖² over the episode.
 use serde::{Deserialize, Serialize};
 
@@ -14,6 +16,7 @@ pub struct EpisodeMetrics {
     pub steps: u32,
     tracking_sum: f64,
     yaw_error_sum: f64,
+    yaw_signed_error_sum: f64,
     velocity_sum: [f64; 3],
     smooth_sum: f64,
     prev_action: Option<Vec<f32>>,
@@ -38,7 +41,9 @@ impl EpisodeMetrics {
         }
         let err = ((velocity[0] - command[0]) as f64).hypot((velocity[1] - command[1]) as f64);
         self.tracking_sum += err;
-        self.yaw_error_sum += ((velocity[2] - command[2]) as f64).abs();
+        let yaw_err = (velocity[2] - command[2]) as f64;
+        self.yaw_error_sum += yaw_err.abs();
+        self.yaw_signed_error_sum += yaw_err;
         for (sum, v) in self.velocity_sum.iter_mut().zip(velocity) {
             *sum += v as f64;
         }
@@ -70,6 +75,12 @@ impl EpisodeMetrics {
     /// Mean over steps of |ω_z − ω̂_z| (rad/s).
     pub fn yaw_rate_error(&self) -> f64 {
         self.yaw_error_sum / self.steps.max(1) as f64
+    }
+
+    /// |Mean over steps of (ω_z − ω̂_z)| (rad/s): the heading's drift from the commanded
+    /// heading per second. A twist that averages out over the stride costs nothing here.
+    pub fn turn_rate_error(&self) -> f64 {
+        (self.yaw_signed_error_sum / self.steps.max(1) as f64).abs()
     }
 
     pub fn smoothness(&self) -> f64 {
@@ -217,6 +228,30 @@ mod tests {
         let mut wrong = EpisodeMetrics::default();
         wrong.record([0.0, 0.0, -0.5], [0.0, 0.0, 0.5], &[0.0], false, false);
         assert!((wrong.yaw_rate_error() - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_turn_rate_error_ignores_a_twist_that_averages_out() {
+        // Turning at the commanded 0.5 rad/s on average with a ±0.6 rad/s twist each step:
+        // the yaw-rate error is the twist's 0.6, the turn-rate error 0. Standing still misses
+        // the turn by the whole command on both; turning at 0.3 with the twist drifts 0.2.
+        let mut twist = EpisodeMetrics::default();
+        let mut stand = EpisodeMetrics::default();
+        let mut slow = EpisodeMetrics::default();
+        for t in 0..6 {
+            let a = if t % 2 == 0 { 0.6 } else { -0.6 };
+            twist.record([0.0, 0.0, 0.5 + a], [0.0, 0.0, 0.5], &[0.0], false, false);
+            stand.record([0.0, 0.0, 0.0], [0.0, 0.0, 0.5], &[0.0], false, false);
+            slow.record([0.0, 0.0, 0.3 + a], [0.0, 0.0, 0.5], &[0.0], false, false);
+        }
+        assert!((twist.yaw_rate_error() - 0.6).abs() < 1e-6);
+        assert!(twist.turn_rate_error() < 1e-6);
+        assert!((stand.turn_rate_error() - 0.5).abs() < 1e-9);
+        assert!((slow.turn_rate_error() - 0.2).abs() < 1e-6);
+        // Turning the wrong way drifts by the distance between the two rates.
+        let mut wrong = EpisodeMetrics::default();
+        wrong.record([0.0, 0.0, -0.5], [0.0, 0.0, 0.5], &[0.0], false, false);
+        assert!((wrong.turn_rate_error() - 1.0).abs() < 1e-9);
     }
 
     #[test]
