@@ -254,18 +254,39 @@ fn judged_summary(judged: &[Cached<Verdict>]) -> String {
     )
 }
 
-/// One table row's metrics: "success  tracking  turn error  yaw error  smoothness  (vx, vy,
-/// yaw rate)".
-fn row(r: &EvalResult) -> String {
+/// The metrics every ranking table shows per case, by column name; `cells` gives their values.
+const COLUMNS: [&str; 5] = [
+    "success",
+    "tracking m/s",
+    "turn err rad/s",
+    "yaw err rad/s",
+    "smoothness",
+];
+
+/// A result's values in the order of `COLUMNS`.
+fn cells(r: &EvalResult) -> [String; 5] {
     let m = &r.metrics;
+    [
+        format!("{:.3}", m.success_rate),
+        format!("{:.3}", m.tracking),
+        format!("{:.3}", r.turn_rate_error),
+        format!("{:.3}", r.yaw_rate_error),
+        format!("{:.1}", m.smoothness),
+    ]
+}
+
+/// One terminal table row: `COLUMNS` right-aligned under their names, then the mean
+/// (vx, vy, yaw rate).
+fn row(r: &EvalResult) -> String {
     let v = r.mean_velocity_xy;
+    let cols: Vec<String> = cells(r)
+        .iter()
+        .zip(COLUMNS)
+        .map(|(c, name)| format!("{c:>w$}", w = name.len()))
+        .collect();
     format!(
-        "{:>7.3}  {:>12.3}  {:>14.3}  {:>13.3}  {:>10.1}  ({:.3}, {:.3}, {:.3})",
-        m.success_rate,
-        m.tracking,
-        r.turn_rate_error,
-        r.yaw_rate_error,
-        m.smoothness,
+        "{}  ({:.3}, {:.3}, {:.3})",
+        cols.join("  "),
         v[0],
         v[1],
         r.mean_yaw_rate
@@ -311,7 +332,10 @@ pub fn rank(a: RankArgs) -> Result<()> {
             a.episodes.envs,
             a.episodes.seed
         );
-        println!("  snapshot   success  tracking m/s  turn err rad/s  yaw err rad/s  smoothness  mean (vx, vy, yaw rate)");
+        println!(
+            "  snapshot   {}  mean (vx, vy, yaw rate)",
+            COLUMNS.join("  ")
+        );
         for (i, r) in done.iter().enumerate() {
             let mark = if Some(i) == best { "*" } else { " " };
             println!("{mark} {:<10} {}", r.snapshot, row(&r.result));
@@ -391,10 +415,9 @@ pub fn rank_run(
         cfg.min_success
     );
     for c in &cases {
-        table += &format!(
-            " {0} success | {0} tracking m/s | {0} turn err rad/s | {0} yaw err rad/s | {0} smoothness |",
-            c.label()
-        );
+        for name in COLUMNS {
+            table += &format!(" {} {name} |", c.label());
+        }
     }
     if judged.is_some() {
         table += " D accuracy on mean actions | D style on mean actions |";
@@ -402,17 +425,15 @@ pub fn rank_run(
     let judged_cols = if judged.is_some() { "---|---|" } else { "" };
     table += &format!(
         "\n|---|{}{judged_cols}\n",
-        "---|---|---|---|---|".repeat(cases.len())
+        "---|".repeat(COLUMNS.len() * cases.len())
     );
     for (i, name) in names.iter().enumerate() {
         let mark = if i == best { " (best)" } else { "" };
         table += &format!("| {name}{mark} |");
         for r in &results[i] {
-            let m = &r.metrics;
-            table += &format!(
-                " {:.3} | {:.3} | {:.3} | {:.3} | {:.1} |",
-                m.success_rate, m.tracking, r.turn_rate_error, r.yaw_rate_error, m.smoothness
-            );
+            for c in cells(r) {
+                table += &format!(" {c} |");
+            }
         }
         if let Some(j) = &judged {
             let p = &j[i].result.policy;
