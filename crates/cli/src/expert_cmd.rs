@@ -356,21 +356,18 @@ fn features(a: FeaturesArgs) -> Result<()> {
         a.noise_correlation,
         &assets,
     )?;
-    let n = pol.len() / (2 * drdp_motion::AMP_FEATURE_DIM);
+    let n = pol.len();
     let norm = drdp_rl::runner::amp_feature_normalizer(Some(&lib), &cfg.amp, cfg.ppo.obs_clip);
     let reference = diag::reference_transitions(&lib, n, e.seed);
     // The floor: a second reference sample against the first (sampling noise only).
     let reference2 = diag::reference_transitions(&lib, n, e.seed + 1);
-    let stats = diag::compare(&pol, &reference, &norm);
-    let floor = diag::compare(&reference2, &reference, &norm);
+    let stats = diag::compare(&pol.pairs, &reference.pairs, &norm);
+    let floor = diag::compare(&reference2.pairs, &reference.pairs, &norm);
     // The run's own discriminator (its checkpoint's): the style reward it pays these
     // transitions, against what it pays the clips'.
     let trained = match cfg.amp.enabled {
         true => {
-            let d = diag::TrainedDiscriminator::load(
-                &a.checkpoint.join("checkpoint"),
-                &cfg.amp.disc_hidden,
-            )?;
+            let d = diag::TrainedDiscriminator::load(&a.checkpoint.join("checkpoint"), &cfg.amp)?;
             Some(d.verdict(&pol, &reference, &norm))
         }
         false => None,
@@ -397,8 +394,8 @@ fn features(a: FeaturesArgs) -> Result<()> {
         }
         for (label, feats) in sets {
             let acc = diag::probe_accuracy(
-                &pol,
-                &reference,
+                &pol.pairs,
+                &reference.pairs,
                 &norm,
                 &feats,
                 &cfg.amp.disc_hidden,

@@ -224,10 +224,8 @@ fn judge_snapshots(
                 0.0,
                 &assets,
             )?;
-            let n = pairs.len() / (2 * drdp_motion::AMP_FEATURE_DIM);
-            let reference = diag::reference_transitions(&lib, n, episodes.seed);
-            let d =
-                diag::TrainedDiscriminator::load(&path.join("checkpoint"), &cfg.amp.disc_hidden)?;
+            let reference = diag::reference_transitions(&lib, pairs.len(), episodes.seed);
+            let d = diag::TrainedDiscriminator::load(&path.join("checkpoint"), &cfg.amp)?;
             Ok(d.verdict(&pairs, &reference, &norm))
         },
     )?;

@@ -3,8 +3,9 @@
 //! Every source produces a `KeypointTrajectory` (`keypoints`): the gait synthesizer (`synth`)
 //! and BVH mocap import (`bvh`). `retarget` solves IK on H1 to turn keypoints into a `Clip`
 //! (`clip`, saved as `.npz`). `amp` maps simulator states to discriminator features and
-//! `library` holds clips for transition sampling and reference-state init; `feature_stats`
-//! measures how far two feature distributions lie apart (Fréchet distance).
+//! `library` holds clips for transition sampling and reference-state init; `motion_class`
+//! names the kind of clip a command asks for (a conditioned discriminator's extra input);
+//! `feature_stats` measures how far two feature distributions lie apart (Fréchet distance).
 pub mod amp;
 pub mod bvh;
 pub mod clip;
@@ -13,6 +14,7 @@ pub mod feature_stats;
 pub mod h1_points;
 pub mod keypoints;
 pub mod library;
+pub mod motion_class;
 pub mod retarget;
 pub mod synth;
 
@@ -21,6 +23,7 @@ pub use clip::Clip;
 pub use error::{MotionError, Result};
 pub use keypoints::{Keypoint, KeypointTrajectory, Track};
 pub use library::{default_clips_dir, load_clip_dir, MotionLibrary};
+pub use motion_class::{motion_class, MOTION_CLASS_DIM};
 pub use retarget::{IkConfig, RetargetReport, Retargeter};
 pub use synth::{synthesize, ClipKind, GaitParams, Nominal};
 

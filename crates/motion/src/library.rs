@@ -155,15 +155,19 @@ impl MotionLibrary {
     }
 
     /// Fills `out` (n × 2 × `AMP_FEATURE_DIM`) with n expert transitions (s, s′), consecutive
-    /// frames of weighted-random clips.
-    pub fn sample_transitions(&self, rng: &mut impl Rng, out: &mut [f32]) {
+    /// frames of weighted-random clips; returns the command each follows (`frame_command` at
+    /// s), for a command-conditioned discriminator.
+    pub fn sample_transitions(&self, rng: &mut impl Rng, out: &mut [f32]) -> Vec<[f64; 3]> {
         let pair = 2 * AMP_FEATURE_DIM;
+        let mut commands = Vec::with_capacity(out.len() / pair);
         for chunk in out.chunks_mut(pair) {
             let c = self.sample_clip(rng);
             let frame = rng.random_range(0..self.clips[c].frames() - 1);
             chunk[..AMP_FEATURE_DIM].copy_from_slice(self.frame_features(c, frame));
             chunk[AMP_FEATURE_DIM..].copy_from_slice(self.frame_features(c, frame + 1));
+            commands.push(self.commands[c][frame]);
         }
+        commands
     }
 }
 

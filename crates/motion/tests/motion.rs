@@ -434,6 +434,45 @@ fn the_fast_forward_clip_matches_a_fresh_synthesis_from_its_parameters() {
     );
 }
 
+/// With `amp.condition_on_command` each clip frame is judged under the class of the command
+/// it follows: past the start ramp every synthesized clip has the class its kind names.
+#[test]
+fn every_clip_frame_has_the_motion_class_of_its_kind_past_the_start() {
+    let expected: [(&str, [f32; 3]); 10] = [
+        ("walk_forward", [1.0, 0.0, 0.0]),
+        ("walk_backward", [-1.0, 0.0, 0.0]),
+        ("walk_sideways_left", [0.0, 1.0, 0.0]),
+        ("walk_sideways_right", [0.0, -1.0, 0.0]),
+        ("turn_in_place_left", [0.0, 0.0, 1.0]),
+        ("turn_in_place_right", [0.0, 0.0, -1.0]),
+        ("circle_left", [1.0, 0.0, 1.0]),
+        ("circle_right", [1.0, 0.0, -1.0]),
+        ("figure_8", [1.0, 0.0, 1.0]),
+        ("stand", [0.0; 3]),
+    ];
+    for (name, want) in expected {
+        let (clip, _) = reference_set()
+            .iter()
+            .find(|(c, _)| c.name == name)
+            .unwrap_or_else(|| panic!("no clip {name}"));
+        // From a fifth in to the figure 8's first loop's end (its second turns the other way).
+        let end = if name == "figure_8" {
+            clip.frames() * 2 / 5
+        } else {
+            clip.frames() * 9 / 10
+        };
+        for f in clip.frames() / 5..end {
+            let got = drdp_motion::motion_class(library::frame_command(clip, f));
+            assert_eq!(
+                got,
+                want,
+                "{name} frame {f}: {:?}",
+                library::frame_command(clip, f)
+            );
+        }
+    }
+}
+
 #[test]
 fn frame_commands_are_the_commands_the_clips_were_synthesized_for() {
     // GaitParams::default(): 0.8 m/s, 10 s clips; figure 8 turns 2π/5 rad/s in its first half.

@@ -1,7 +1,74 @@
 //! Adversarial motion priors (Peng et al.; Escontrela et al.): the least-squares
 //! discriminator loss with a gradient penalty on expert samples, the style reward, and the
-//! replay buffer of policy transitions the discriminator trains on.
+//! replay buffer of policy transitions the discriminator trains on, and the layout of the
+//! discriminator's input rows (`DiscInput`).
+use crate::normalizer::Normalizer;
+use drdp_motion::{motion_class, AMP_FEATURE_DIM, MOTION_CLASS_DIM};
 use tch::{Kind, Tensor};
+
+/// One discriminator input row: the (s, s′) AMP-feature pair, normalized, and with
+/// `amp.condition_on_command` the motion class of the transition's command
+/// (`drdp_motion::motion_class`; three numbers in {−1, 0, 1}, never normalized or noised).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DiscInput {
+    pub conditioned: bool,
+}
+
+impl DiscInput {
+    /// Width of the (s, s′) pair at the start of every row.
+    pub const PAIR: usize = 2 * AMP_FEATURE_DIM;
+
+    pub fn width(&self) -> usize {
+        Self::PAIR + self.class_dim()
+    }
+
+    pub fn class_dim(&self) -> usize {
+        if self.conditioned {
+            MOTION_CLASS_DIM
+        } else {
+            0
+        }
+    }
+
+    /// Rows of raw `pairs` (2 × `AMP_FEATURE_DIM` each) with the classes of `commands` (one
+    /// per pair; unused unless conditioned), the pairs normalized with `norm`.
+    pub fn rows(&self, pairs: &[f32], commands: &[[f64; 3]], norm: &Normalizer) -> Vec<f32> {
+        let n = pairs.len() / Self::PAIR;
+        let mut out = Vec::with_capacity(n * self.width());
+        for (i, p) in pairs.chunks(Self::PAIR).enumerate() {
+            let at = out.len();
+            out.extend_from_slice(p);
+            norm.apply(&mut out[at..]);
+            if self.conditioned {
+                out.extend_from_slice(&motion_class(commands[i]));
+            }
+        }
+        out
+    }
+
+    /// Writes the class of `command` into `row`'s class columns (nothing unless conditioned).
+    pub fn set_class(&self, row: &mut [f32], command: [f64; 3]) {
+        if self.conditioned {
+            row[Self::PAIR..].copy_from_slice(&motion_class(command));
+        }
+    }
+
+    /// Normalizes the pair part of every row in place.
+    pub fn normalize(&self, rows: &mut [f32], norm: &Normalizer) {
+        for r in rows.chunks_mut(self.width()) {
+            norm.apply(&mut r[..Self::PAIR]);
+        }
+    }
+
+    /// Instance noise: `std` · z (z from `draw`) added to the pair part of every row.
+    pub fn add_noise(&self, rows: &mut [f32], std: f32, mut draw: impl FnMut() -> f32) {
+        for r in rows.chunks_mut(self.width()) {
+            for v in &mut r[..Self::PAIR] {
+                *v += std * draw();
+            }
+        }
+    }
+}
 
 /// LSGAN loss: expert scores pushed to +1, policy scores to −1 (each a mean square).
 pub fn lsgan_loss(d_expert: &Tensor, d_policy: &Tensor) -> Tensor {
@@ -86,6 +153,28 @@ mod tests {
         assert_eq!(style_reward(-1.0), 0.0);
         assert!((style_reward(0.0) - 0.75).abs() < 1e-7);
         assert_eq!(style_reward(-5.0), 0.0);
+    }
+
+    #[test]
+    fn disc_input_rows_normalize_the_pair_and_append_the_class_untouched() {
+        let mut norm = Normalizer::new(AMP_FEATURE_DIM, 5.0);
+        norm.update(&[0.0; AMP_FEATURE_DIM]);
+        norm.update(&[2.0; AMP_FEATURE_DIM]);
+        let pairs = vec![3.0f32; 2 * DiscInput::PAIR];
+        let commands = [[0.0, 0.0, 0.5], [0.8, 0.0, 0.0]];
+        let plain = DiscInput { conditioned: false }.rows(&pairs, &commands, &norm);
+        assert_eq!(plain.len(), 2 * DiscInput::PAIR);
+        let cond = DiscInput { conditioned: true };
+        let mut rows = cond.rows(&pairs, &commands, &norm);
+        assert_eq!(rows.len(), 2 * cond.width());
+        assert_eq!(&rows[DiscInput::PAIR..cond.width()], &[0.0, 0.0, 1.0]);
+        assert_eq!(&rows[cond.width() + DiscInput::PAIR..], &[1.0, 0.0, 0.0]);
+        // The pair part is what the unconditioned layout holds, and noise leaves the class.
+        assert_eq!(&rows[..DiscInput::PAIR], &plain[..DiscInput::PAIR]);
+        assert_ne!(rows[0], 3.0);
+        cond.add_noise(&mut rows, 1.0, || 0.25);
+        assert_eq!(&rows[DiscInput::PAIR..cond.width()], &[0.0, 0.0, 1.0]);
+        assert_eq!(rows[0], plain[0] + 0.25);
     }
 
     #[test]

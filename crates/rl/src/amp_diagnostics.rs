@@ -6,7 +6,7 @@
 use crate::normalizer::Normalizer;
 use drdp_motion::feature_stats::{frechet_distance, select_columns};
 use drdp_motion::{MotionLibrary, AMP_FEATURE_DIM};
-use drdp_sim::{BatchPolicy, EnvShared, SimConfig, ACTION_DIM};
+use drdp_sim::{BatchPolicy, EnvShared, PrivilegedLayout, SimConfig, ACTION_DIM, PRIVILEGED_DIM};
 use std::ops::Range;
 use std::path::Path;
 use std::sync::Arc;
@@ -33,6 +33,24 @@ pub struct GroupStat {
     pub frechet: f64,
 }
 
+/// Raw (s, s′) AMP-feature pairs (2 × `AMP_FEATURE_DIM` each) with the command each followed
+/// (a command-conditioned discriminator sees its motion class).
+#[derive(Debug, Clone, Default)]
+pub struct Transitions {
+    pub pairs: Vec<f32>,
+    pub commands: Vec<[f64; 3]>,
+}
+
+impl Transitions {
+    pub fn len(&self) -> usize {
+        self.commands.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.commands.is_empty()
+    }
+}
+
 /// (s, s′) AMP-feature pairs of `policy` acting in `steps` policy steps of `envs` envs on
 /// `cfg`; pairs that straddle a reset are dropped. `action_noise`: N(0, σ²) added to every
 /// action, as PPO's exploration adds it during training rollouts (0: the policy's mean),
@@ -48,7 +66,7 @@ pub fn policy_transitions(
     action_noise: f32,
     noise_correlation: f64,
     assets: &Path,
-) -> Result<Vec<f32>, drdp_sim::SimError> {
+) -> Result<Transitions, drdp_sim::SimError> {
     use rand::SeedableRng;
     let mut noise_rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0xAC71_0A5E);
     let mut noise = crate::exploration::ExplorationNoise::new(envs, ACTION_DIM, noise_correlation);
@@ -61,10 +79,19 @@ pub fn policy_transitions(
         policy.reset_env(e);
     }
     let mut actions = vec![0.0f32; envs * ACTION_DIM];
-    let mut pairs = Vec::with_capacity(envs * steps * 2 * AMP_FEATURE_DIM);
+    let mut out = Transitions {
+        pairs: Vec::with_capacity(envs * steps * 2 * AMP_FEATURE_DIM),
+        commands: Vec::with_capacity(envs * steps),
+    };
     let mut before = vec![0.0f32; envs * AMP_FEATURE_DIM];
+    let mut commands = vec![[0.0f64; 3]; envs];
     for _ in 0..steps {
         before.copy_from_slice(&venv.features);
+        for (e, c) in commands.iter_mut().enumerate() {
+            let p = &venv.privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM];
+            let k = &p[PrivilegedLayout::COMMAND];
+            *c = [k[0] as f64, k[1] as f64, k[2] as f64];
+        }
         policy.act(&venv.obs, &venv.privileged, &mut actions);
         if action_noise > 0.0 {
             for (a, z) in actions.iter_mut().zip(noise.next(&mut noise_rng)) {
@@ -80,20 +107,21 @@ pub fn policy_transitions(
                 continue;
             }
             let f = e * AMP_FEATURE_DIM..(e + 1) * AMP_FEATURE_DIM;
-            pairs.extend_from_slice(&before[f.clone()]);
-            pairs.extend_from_slice(&venv.next_features[f]);
+            out.pairs.extend_from_slice(&before[f.clone()]);
+            out.pairs.extend_from_slice(&venv.next_features[f]);
+            out.commands.push(commands[e]);
         }
     }
-    Ok(pairs)
+    Ok(out)
 }
 
 /// `n` reference pairs sampled as the discriminator's expert batches are.
-pub fn reference_transitions(lib: &MotionLibrary, n: usize, seed: u64) -> Vec<f32> {
+pub fn reference_transitions(lib: &MotionLibrary, n: usize, seed: u64) -> Transitions {
     use rand::SeedableRng;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let mut out = vec![0.0f32; n * 2 * AMP_FEATURE_DIM];
-    lib.sample_transitions(&mut rng, &mut out);
-    out
+    let mut pairs = vec![0.0f32; n * 2 * AMP_FEATURE_DIM];
+    let commands = lib.sample_transitions(&mut rng, &mut pairs);
+    Transitions { pairs, commands }
 }
 
 /// How separable policy and reference pairs are to a discriminator that sees only
@@ -269,6 +297,7 @@ pub fn compare(policy: &[f32], reference: &[f32], norm: &Normalizer) -> Vec<Grou
 pub struct TrainedDiscriminator {
     _vs: tch::nn::VarStore,
     disc: crate::networks::Discriminator,
+    input: crate::amp::DiscInput,
 }
 
 /// How a trained discriminator scores a set of (s, s′) pairs.
@@ -292,40 +321,51 @@ pub struct Verdict {
 
 impl TrainedDiscriminator {
     /// Scores raw `policy` and `reference` pairs (normalized with `norm`).
-    pub fn verdict(&self, policy: &[f32], reference: &[f32], norm: &Normalizer) -> Verdict {
+    pub fn verdict(
+        &self,
+        policy: &Transitions,
+        reference: &Transitions,
+        norm: &Normalizer,
+    ) -> Verdict {
         Verdict {
             policy: self.view(policy, norm),
             reference: self.view(reference, norm),
         }
     }
 
-    /// Loads the discriminator of `checkpoint` (a `checkpoint/` folder) with `hidden` layers.
+    /// Loads the discriminator of `checkpoint` (a `checkpoint/` folder) as `amp` builds it
+    /// (`disc_hidden` layers, conditioned or not).
     pub fn load(
         checkpoint: &Path,
-        hidden: &[i64],
+        amp: &crate::config::AmpConfig,
     ) -> Result<TrainedDiscriminator, crate::checkpoint::CheckpointError> {
         let file = checkpoint.join("model.safetensors");
         let tensors = crate::checkpoint::read_tensors(&file)?;
         let vs = tch::nn::VarStore::new(tch::Device::Cpu);
+        let input = amp.disc_input();
         let disc =
-            crate::networks::Discriminator::new(&vs.root(), 2 * AMP_FEATURE_DIM as i64, hidden);
+            crate::networks::Discriminator::new(&vs.root(), input.width() as i64, &amp.disc_hidden);
         drdp_nn::weights::copy_named(
             &tensors,
             vs.variables(),
-            "AMP off in this run, or amp.disc_hidden differs?",
+            "AMP off in this run, or amp.disc_hidden or amp.condition_on_command differs?",
         )
         .map_err(|m| crate::checkpoint::err(&file, m))?;
-        Ok(TrainedDiscriminator { _vs: vs, disc })
+        Ok(TrainedDiscriminator {
+            _vs: vs,
+            disc,
+            input,
+        })
     }
 
     /// Scores raw (s, s′) pairs after normalizing them with `norm` (no instance noise: the
     /// style reward is computed without it).
-    pub fn view(&self, pairs: &[f32], norm: &Normalizer) -> DiscriminatorView {
-        let mut x = pairs.to_vec();
-        norm.apply(&mut x);
-        let n = x.len() / (2 * AMP_FEATURE_DIM);
+    pub fn view(&self, t: &Transitions, norm: &Normalizer) -> DiscriminatorView {
+        let x = self.input.rows(&t.pairs, &t.commands, norm);
+        let w = self.input.width();
+        let n = x.len() / w;
         let d: Vec<f32> = tch::no_grad(|| {
-            let t = Tensor::from_slice(&x).view([n as i64, 2 * AMP_FEATURE_DIM as i64]);
+            let t = Tensor::from_slice(&x).view([n as i64, w as i64]);
             Vec::<f32>::try_from(self.disc.forward(&t)).expect("scores")
         });
         let mean = |f: &dyn Fn(f32) -> f64| d.iter().map(|&v| f(v)).sum::<f64>() / n.max(1) as f64;

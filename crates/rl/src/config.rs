@@ -257,6 +257,22 @@ pub struct AmpConfig {
     /// minibatch steps (0: one with every minibatch step, the old behaviour). The
     /// discriminator is most of the update's FLOPs, and it wins with every step it gets.
     pub disc_steps: usize,
+    /// The discriminator also sees each transition's motion class (`drdp_motion::motion_class`:
+    /// the kind of clip the command asks for — a clip frame's from the command it follows, a
+    /// policy transition's from the env's command), so it judges a transition against the
+    /// clips of its own class. Without it one discriminator judges every command against all
+    /// clips, and standing still — the stand clip, matched almost perfectly — earns more style
+    /// reward than any stepping gait whatever the command (BENCHMARKS, session 21).
+    pub condition_on_command: bool,
+}
+
+impl AmpConfig {
+    /// The layout of the discriminator's input rows.
+    pub fn disc_input(&self) -> crate::amp::DiscInput {
+        crate::amp::DiscInput {
+            conditioned: self.condition_on_command,
+        }
+    }
 }
 
 impl Default for AmpConfig {
@@ -278,6 +294,7 @@ impl Default for AmpConfig {
             input_noise_std: 0.0,
             disc_learning_rate: 0.0,
             disc_steps: 0,
+            condition_on_command: false,
         }
     }
 }

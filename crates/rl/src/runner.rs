@@ -202,7 +202,10 @@ impl Runner {
         if cfg.amp.enabled {
             venv.set_feature_hook(AMP_FEATURE_DIM, drdp_motion::amp::feature_hook(layout));
         }
-        let amp = cfg.amp.enabled.then_some((&cfg.amp, 2 * AMP_FEATURE_DIM));
+        let amp = cfg
+            .amp
+            .enabled
+            .then_some((&cfg.amp, cfg.amp.disc_input().width()));
         let frames = cfg.ppo.obs_history;
         let actor_dim = frames * OBS_DIM;
         let mut learner = Learner::new(
@@ -233,7 +236,7 @@ impl Runner {
             replay: cfg
                 .amp
                 .enabled
-                .then(|| ReplayBuffer::new(2 * AMP_FEATURE_DIM, cfg.amp.replay_size)),
+                .then(|| ReplayBuffer::new(cfg.amp.disc_input().width(), cfg.amp.replay_size)),
             amp_norm: cfg.amp.enabled.then(|| {
                 let fit_on = library
                     .as_deref()
@@ -454,7 +457,8 @@ impl Runner {
             terms: vec![0.0; drdp_sim::rewards::NUM_REWARD_TERMS],
             ..RolloutSums::default()
         };
-        let mut pair = vec![0.0f32; n * 2 * AMP_FEATURE_DIM];
+        let disc = self.cfg.amp.disc_input();
+        let mut pair = vec![0.0f32; n * disc.width()];
         for _ in 0..self.cfg.ppo.steps_per_env {
             // The statistics are of single observations; every stacked frame is normalized
             // with them.
@@ -469,13 +473,18 @@ impl Runner {
                 self.obs_norm.apply(&mut mirrored);
                 self.storage.record_mirrored_obs(&mirrored);
             }
-            // s of each (s, s′) pair: the features before the step.
+            // s of each (s, s′) pair: the features before the step, and the class of the
+            // command the step follows.
             if self.amp_norm.is_some() {
-                for (p, f) in pair
-                    .chunks_mut(2 * AMP_FEATURE_DIM)
+                for (e, (p, f)) in pair
+                    .chunks_mut(disc.width())
                     .zip(self.venv.features.chunks(AMP_FEATURE_DIM))
+                    .enumerate()
                 {
                     p[..AMP_FEATURE_DIM].copy_from_slice(f);
+                    let c = &self.venv.privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM]
+                        [drdp_sim::PrivilegedLayout::COMMAND];
+                    disc.set_class(p, [c[0] as f64, c[1] as f64, c[2] as f64]);
                 }
             }
             self.venv
@@ -525,16 +534,17 @@ impl Runner {
         let n = self.cfg.ppo.num_envs;
         let mut style = vec![0.0f32; n];
         if let (Some(norm), Some(rb)) = (self.amp_norm.as_mut(), self.replay.as_mut()) {
+            let disc = self.cfg.amp.disc_input();
             for (p, f) in pair
-                .chunks_mut(2 * AMP_FEATURE_DIM)
+                .chunks_mut(disc.width())
                 .zip(self.venv.next_features.chunks(AMP_FEATURE_DIM))
             {
-                p[AMP_FEATURE_DIM..].copy_from_slice(f);
+                p[AMP_FEATURE_DIM..2 * AMP_FEATURE_DIM].copy_from_slice(f);
             }
             if self.cfg.amp.normalizer == AmpNormalizer::Policy {
                 norm.update(&self.venv.next_features);
             }
-            norm.apply(pair);
+            disc.normalize(pair, norm);
             rb.push_rows(pair);
             let d = self.learner.disc_scores(pair);
             for e in 0..n {
@@ -633,21 +643,19 @@ impl Runner {
             stream::DISC_BATCHES,
             self.iteration as u64,
         ));
+        let disc = self.cfg.amp.disc_input();
         let mut sampler = move |m: usize| {
             use rand::Rng;
             let idx: Vec<usize> = (0..m).map(|_| sample_rng.random_range(0..rb.len)).collect();
             let mut pol = Vec::new();
             rb.gather(&idx, &mut pol);
-            let mut exp = vec![0.0f32; m * 2 * AMP_FEATURE_DIM];
-            lib.sample_transitions(&mut sample_rng, &mut exp);
-            for row in exp.chunks_mut(AMP_FEATURE_DIM) {
-                norm.apply(row);
-            }
+            let mut pairs = vec![0.0f32; m * 2 * AMP_FEATURE_DIM];
+            let commands = lib.sample_transitions(&mut sample_rng, &mut pairs);
+            let mut exp = disc.rows(&pairs, &commands, &norm);
             if noise_std > 0.0 {
-                for v in pol.iter_mut().chain(exp.iter_mut()) {
-                    let z: f32 = StandardNormal.sample(&mut sample_rng);
-                    *v += noise_std * z;
-                }
+                let mut z = || -> f32 { StandardNormal.sample(&mut sample_rng) };
+                disc.add_noise(&mut pol, noise_std, &mut z);
+                disc.add_noise(&mut exp, noise_std, &mut z);
             }
             (pol, exp)
         };

@@ -403,16 +403,19 @@ fn a_runs_discriminator_loads_from_its_checkpoint_and_scores_transitions() {
     r.run(|_| {}).unwrap();
     let lib = drdp_rl::runner::motion_library(&cfg.amp, &assets).unwrap();
     let norm = drdp_rl::runner::amp_feature_normalizer(Some(&lib), &cfg.amp, cfg.ppo.obs_clip);
-    let disc = TrainedDiscriminator::load(&d.join("checkpoint"), &cfg.amp.disc_hidden).unwrap();
+    let disc = TrainedDiscriminator::load(&d.join("checkpoint"), &cfg.amp).unwrap();
     let clips = reference_transitions(&lib, 200, 1);
     let v = disc.view(&clips, &norm);
     assert!((0.0..=1.0).contains(&v.style_reward), "{v:?}");
     assert!((0.0..=1.0).contains(&v.judged_reference), "{v:?}");
     // Scores depend on the input: the same pairs shifted far score differently.
-    let shifted: Vec<f32> = clips.iter().map(|x| x + 5.0).collect();
+    let mut shifted = clips.clone();
+    shifted.pairs.iter_mut().for_each(|x| *x += 5.0);
     assert_ne!(disc.view(&shifted, &norm).score, v.score);
     // The wrong architecture is a clear error naming the key.
-    let e = TrainedDiscriminator::load(&d.join("checkpoint"), &[32])
+    let mut other = cfg.amp.clone();
+    other.disc_hidden = vec![32];
+    let e = TrainedDiscriminator::load(&d.join("checkpoint"), &other)
         .err()
         .unwrap()
         .to_string();
@@ -421,6 +424,73 @@ fn a_runs_discriminator_loads_from_its_checkpoint_and_scores_transitions() {
         "{e}"
     );
     std::fs::remove_dir_all(&d).ok();
+}
+
+/// `amp.condition_on_command`: the run resumes exactly; the replay rows carry the motion class
+/// of each env's command after the normalized pair; the trained discriminator loads only as
+/// conditioned and its scores depend on the class.
+#[test]
+fn a_command_conditioned_run_resumes_exactly_and_its_discriminator_reads_the_class() {
+    use drdp_rl::amp_diagnostics::{reference_transitions, TrainedDiscriminator};
+    let assets = default_assets_dir();
+    let mut cfg = tiny();
+    cfg.amp.condition_on_command = true;
+    cfg.env.commands.axis_zero_fraction = 0.0;
+    let a = dir("cond-a");
+    Runner::new(cfg.clone(), &a, &assets)
+        .unwrap()
+        .run(|_| {})
+        .unwrap();
+    let b = dir("cond-b");
+    let mut half = cfg.clone();
+    half.runner.iterations = 2;
+    Runner::new(half, &b, &assets).unwrap().run(|_| {}).unwrap();
+    let mut r2 = Runner::resume(&b, &assets).unwrap();
+    r2.cfg.runner.iterations = 4;
+    r2.run(|_| {}).unwrap();
+    assert_eq!(metrics(&a), metrics(&b));
+
+    let w = 2 * drdp_motion::AMP_FEATURE_DIM + drdp_motion::MOTION_CLASS_DIM;
+    let t = drdp_rl::checkpoint::read_tensors(&a.join("checkpoint/replay.safetensors")).unwrap();
+    let rows = Vec::<f32>::try_from(
+        &t.iter()
+            .find(|(n, _)| n == "replay")
+            .unwrap()
+            .1
+            .flatten(0, -1),
+    )
+    .unwrap();
+    assert_eq!(rows.len() % w, 0);
+    let classes: Vec<&[f32]> = rows.chunks(w).map(|r| &r[w - 3..]).collect();
+    assert!(classes
+        .iter()
+        .flat_map(|c| c.iter())
+        .all(|v| [-1.0, 0.0, 1.0].contains(v)));
+    assert!(
+        classes.iter().any(|c| c.iter().any(|v| *v != 0.0)),
+        "every replay row has the stand class"
+    );
+
+    let lib = drdp_rl::runner::motion_library(&cfg.amp, &assets).unwrap();
+    let norm = drdp_rl::runner::amp_feature_normalizer(Some(&lib), &cfg.amp, cfg.ppo.obs_clip);
+    let disc = TrainedDiscriminator::load(&a.join("checkpoint"), &cfg.amp).unwrap();
+    let clips = reference_transitions(&lib, 200, 1);
+    let mut turning = clips.clone();
+    turning
+        .commands
+        .iter_mut()
+        .for_each(|c| *c = [0.0, 0.0, 0.5]);
+    assert_ne!(
+        disc.view(&clips, &norm).score,
+        disc.view(&turning, &norm).score
+    );
+    let e = TrainedDiscriminator::load(&a.join("checkpoint"), &tiny().amp)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("amp.condition_on_command"), "{e}");
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
 }
 
 /// An actor on a 3-frame observation history: the run resumes exactly, its config writes the
