@@ -11,6 +11,15 @@ use rand_chacha::ChaCha8Rng;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
+/// The clip of the default reference set named `name`.
+fn reference_clip(name: &str) -> &'static Clip {
+    &reference_set()
+        .iter()
+        .find(|(c, _)| c.name == name)
+        .unwrap_or_else(|| panic!("no clip {name}"))
+        .0
+}
+
 fn reference_set() -> &'static Vec<(Clip, RetargetReport)> {
     static SET: OnceLock<Vec<(Clip, RetargetReport)>> = OnceLock::new();
     SET.get_or_init(|| {
@@ -451,10 +460,7 @@ fn every_clip_frame_has_the_motion_class_of_its_kind_past_the_start() {
         ("stand", [0.0; 3]),
     ];
     for (name, want) in expected {
-        let (clip, _) = reference_set()
-            .iter()
-            .find(|(c, _)| c.name == name)
-            .unwrap_or_else(|| panic!("no clip {name}"));
+        let clip = reference_clip(name);
         // From a fifth in to the figure 8's first loop's end (its second turns the other way).
         let end = if name == "figure_8" {
             clip.frames() * 2 / 5
@@ -489,10 +495,7 @@ fn frame_commands_are_the_commands_the_clips_were_synthesized_for() {
         ("stand", [0.0; 3]),
     ];
     for (name, want) in expected {
-        let (clip, _) = reference_set()
-            .iter()
-            .find(|(c, _)| c.name == name)
-            .unwrap_or_else(|| panic!("no clip {name}"));
+        let clip = reference_clip(name);
         // A quarter in: past the start ramp, in the figure 8's first loop.
         let got = library::frame_command(clip, clip.frames() / 4);
         for k in 0..3 {

@@ -44,25 +44,31 @@ fn metrics(d: &PathBuf) -> Vec<serde_json::Value> {
         .collect()
 }
 
+/// Runs `cfg` (4 iterations) straight into one fresh folder and as 2 + 2 resumed into another,
+/// asserts the two logs are identical, and returns the folders (straight, resumed) and the
+/// resumed runner.
+fn straight_and_resumed(cfg: &ExpertConfig, name: &str) -> (PathBuf, PathBuf, Runner) {
+    let assets = default_assets_dir();
+    let a = dir(&format!("{name}-a"));
+    Runner::new(cfg.clone(), &a, &assets)
+        .unwrap()
+        .run(|_| {})
+        .unwrap();
+    let b = dir(&format!("{name}-b"));
+    let mut half = cfg.clone();
+    half.runner.iterations = 2;
+    Runner::new(half, &b, &assets).unwrap().run(|_| {}).unwrap();
+    let mut r = Runner::resume(&b, &assets).unwrap();
+    assert_eq!(r.iteration, 2);
+    r.cfg.runner.iterations = 4;
+    r.run(|_| {}).unwrap();
+    assert_eq!(metrics(&a), metrics(&b));
+    (a, b, r)
+}
+
 #[test]
 fn resumed_run_continues_exactly() {
-    let assets = default_assets_dir();
-    let a = dir("a");
-    let mut r = Runner::new(tiny(), &a, &assets).unwrap();
-    r.run(|_| {}).unwrap();
-
-    let b = dir("b");
-    let mut cfg = tiny();
-    cfg.runner.iterations = 2;
-    let mut r1 = Runner::new(cfg, &b, &assets).unwrap();
-    r1.run(|_| {}).unwrap();
-    drop(r1);
-    let mut r2 = Runner::resume(&b, &assets).unwrap();
-    assert_eq!(r2.iteration, 2);
-    r2.cfg.runner.iterations = 4;
-    r2.run(|_| {}).unwrap();
-
-    assert_eq!(metrics(&a), metrics(&b));
+    let (a, b, _) = straight_and_resumed(&tiny(), "plain");
     let ta = std::fs::read(a.join("policy/policy.safetensors")).unwrap();
     let tb = std::fs::read(b.join("policy/policy.safetensors")).unwrap();
     assert!(ta == tb, "final weights differ");
@@ -436,19 +442,7 @@ fn a_command_conditioned_run_resumes_exactly_and_its_discriminator_reads_the_cla
     let mut cfg = tiny();
     cfg.amp.condition_on_command = true;
     cfg.env.commands.axis_zero_fraction = 0.0;
-    let a = dir("cond-a");
-    Runner::new(cfg.clone(), &a, &assets)
-        .unwrap()
-        .run(|_| {})
-        .unwrap();
-    let b = dir("cond-b");
-    let mut half = cfg.clone();
-    half.runner.iterations = 2;
-    Runner::new(half, &b, &assets).unwrap().run(|_| {}).unwrap();
-    let mut r2 = Runner::resume(&b, &assets).unwrap();
-    r2.cfg.runner.iterations = 4;
-    r2.run(|_| {}).unwrap();
-    assert_eq!(metrics(&a), metrics(&b));
+    let (a, b, _) = straight_and_resumed(&cfg, "cond");
 
     let w = 2 * drdp_motion::AMP_FEATURE_DIM + drdp_motion::MOTION_CLASS_DIM;
     let t = drdp_rl::checkpoint::read_tensors(&a.join("checkpoint/replay.safetensors")).unwrap();
@@ -499,24 +493,11 @@ fn a_command_conditioned_run_resumes_exactly_and_its_discriminator_reads_the_cla
 /// start and again after `reset_env`.
 #[test]
 fn history_actor_resumes_exactly_and_acts_on_its_stacked_frames() {
-    let assets = default_assets_dir();
     let mut cfg = tiny();
     cfg.ppo.obs_history = 3;
     assert!(cfg.to_toml().contains("obs_history = 3"));
     assert!(!tiny().to_toml().contains("obs_history"));
-    let a = dir("hist-a");
-    Runner::new(cfg.clone(), &a, &assets)
-        .unwrap()
-        .run(|_| {})
-        .unwrap();
-    let b = dir("hist-b");
-    let mut half = cfg.clone();
-    half.runner.iterations = 2;
-    Runner::new(half, &b, &assets).unwrap().run(|_| {}).unwrap();
-    let mut r = Runner::resume(&b, &assets).unwrap();
-    r.cfg.runner.iterations = 4;
-    r.run(|_| {}).unwrap();
-    assert_eq!(metrics(&a), metrics(&b));
+    let (a, b, r) = straight_and_resumed(&cfg, "hist");
 
     let frames: Vec<Vec<f32>> = (0..5)
         .map(|t| {
