@@ -133,6 +133,11 @@ pub struct FeaturesArgs {
     /// ρ of that noise in time (AR(1), as `ppo.noise_correlation`); 0: white.
     #[arg(long, default_value_t = 0.0)]
     noise_correlation: f64,
+    /// Low-pass the AMP features (policy and clips) with this time constant in seconds
+    /// instead of the run's `amp.feature_filter_s`, to see what a filter hides; the run's
+    /// own discriminator is then not shown (it was trained on its own features).
+    #[arg(long)]
+    feature_filter_s: Option<f64>,
     /// Also train fresh discriminators (the run's architecture and gradient penalty) on these
     /// pairs — on every feature, on each group alone, on all but each group — and report
     /// their held-out accuracy: which features let it separate policy from reference.
@@ -325,8 +330,18 @@ fn features(a: FeaturesArgs) -> Result<()> {
          (RUN/best holds the policy only; its ranking.md names the snapshot it came from)",
         a.checkpoint.display()
     );
-    let cfg = ExpertConfig::from_file(&cfg_file)
+    let mut cfg = ExpertConfig::from_file(&cfg_file)
         .with_context(|| format!("{} (the run's config)", cfg_file.display()))?;
+    let own_filter = a
+        .feature_filter_s
+        .is_none_or(|t| t == cfg.amp.feature_filter_s);
+    if let Some(t) = a.feature_filter_s {
+        anyhow::ensure!(
+            (0.0..=1.0).contains(&t),
+            "--feature-filter-s must lie in [0, 1] s (0: raw features)"
+        );
+        cfg.amp.feature_filter_s = t;
+    }
     let assets = a.episodes.assets.clone().unwrap_or_else(default_assets_dir);
     let lib = drdp_rl::runner::motion_library(&cfg.amp, &assets)?;
     let mut policy = ExpertPolicy::load(&a.checkpoint)
@@ -354,6 +369,7 @@ fn features(a: FeaturesArgs) -> Result<()> {
         e.threads,
         a.action_noise,
         a.noise_correlation,
+        cfg.amp.feature_filter_s,
         &assets,
     )?;
     let n = pol.len();
@@ -365,7 +381,7 @@ fn features(a: FeaturesArgs) -> Result<()> {
     let floor = diag::compare(&reference2.pairs, &reference.pairs, &norm);
     // The run's own discriminator (its checkpoint's): the style reward it pays these
     // transitions, against what it pays the clips'.
-    let trained = match cfg.amp.enabled {
+    let trained = match cfg.amp.enabled && own_filter {
         true => {
             let d = diag::TrainedDiscriminator::load(&a.checkpoint.join("checkpoint"), &cfg.amp)?;
             Some(d.verdict(&pol, &reference, &norm))

@@ -222,6 +222,7 @@ fn judge_snapshots(
                 episodes.threads,
                 0.0,
                 0.0,
+                cfg.amp.feature_filter_s,
                 &assets,
             )?;
             let reference = diag::reference_transitions(&lib, pairs.len(), episodes.seed);

@@ -34,6 +34,29 @@ pub fn pair_columns(group: &std::ops::Range<usize>) -> Vec<usize> {
         .collect()
 }
 
+/// The per-step factor α of an exponential low-pass with time constant `tau_s` at steps of
+/// `dt_s`: y ← y + α (x − y), α = 1 − e^(−dt/τ) (τ ≤ 0: 1, no filtering).
+pub fn low_pass_alpha(tau_s: f64, dt_s: f64) -> f32 {
+    if tau_s <= 0.0 {
+        1.0
+    } else {
+        (1.0 - (-dt_s / tau_s).exp()) as f32
+    }
+}
+
+/// Low-passes a sequence of feature frames (`AMP_FEATURE_DIM` each) in place: the first
+/// frame stays, each later one becomes y_t = y_(t−1) + α (x_t − y_(t−1)) — what a policy
+/// episode's features go through from its first step (`amp.feature_filter_s`).
+pub fn low_pass_frames(frames: &mut [f32], alpha: f32) {
+    let d = AMP_FEATURE_DIM;
+    for t in 1..frames.len() / d {
+        let (done, rest) = frames.split_at_mut(t * d);
+        for (y, prev) in rest[..d].iter_mut().zip(&done[(t - 1) * d..]) {
+            *y = prev + alpha * (*y - prev);
+        }
+    }
+}
+
 /// The vector env's feature hook for AMP: refreshes kinematics (xpos lags `mj_step` by one
 /// integration step) and writes `amp_features` above the terrain under the base.
 pub fn feature_hook(layout: H1Layout) -> drdp_sim::vec_env::FeatureHook {
@@ -83,4 +106,26 @@ pub fn amp_features<M: ModelType>(
         rel.iter().for_each(|&v| put(v));
     }
     debug_assert_eq!(i, AMP_FEATURE_DIM);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_low_pass_follows_a_step_exponentially_and_leaves_the_first_frame() {
+        let d = AMP_FEATURE_DIM;
+        // A step from 0 to 1 at frame 1, τ = 2 steps: 1 − e^(−t/2) after t steps.
+        let mut frames: Vec<f32> = (0..6).flat_map(|t| vec![(t > 0) as u8 as f32; d]).collect();
+        let alpha = low_pass_alpha(0.04, 0.02);
+        assert!((alpha - (1.0 - (-0.5f32).exp())).abs() < 1e-6);
+        low_pass_frames(&mut frames, alpha);
+        assert_eq!(frames[0], 0.0);
+        for t in 1..6 {
+            let want = 1.0 - (-(t as f32) / 2.0).exp();
+            assert!((frames[t * d + 7] - want).abs() < 1e-5, "frame {t}");
+        }
+        // τ = 0: the frames pass unchanged.
+        assert_eq!(low_pass_alpha(0.0, 0.02), 1.0);
+    }
 }

@@ -126,6 +126,15 @@ impl MotionLibrary {
         })
     }
 
+    /// Low-passes every clip's AMP features along the clip with time constant `tau_s`
+    /// (`amp.feature_filter_s`; `crate::amp::low_pass_frames` at the clip's own frame rate),
+    /// from its first frame, as a policy episode's are from its first step.
+    pub fn low_pass_features(&mut self, tau_s: f64) {
+        for (c, f) in self.clips.iter().zip(self.features.iter_mut()) {
+            crate::amp::low_pass_frames(f, crate::amp::low_pass_alpha(tau_s, 1.0 / c.fps));
+        }
+    }
+
     /// Loads every `.npz` clip of `dir` (sorted by file name), equal weights.
     pub fn from_dir(dir: &Path, assets: &Path) -> Result<MotionLibrary> {
         let clips = load_clip_dir(dir)?;

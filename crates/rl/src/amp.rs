@@ -89,6 +89,61 @@ pub fn style_reward(d: f32) -> f32 {
     (1.0 - 0.25 * (d - 1.0) * (d - 1.0)).max(0.0)
 }
 
+/// Each env's low-passed AMP features (`amp.feature_filter_s`): the policy side of the
+/// discriminator's (s, s′) pairs when the features are filtered. An episode's filter starts at
+/// its first state's features, as `MotionLibrary::low_pass_features` starts a clip's.
+pub struct EnvFeatureLowPass {
+    alpha: f32,
+    state: Vec<f32>,
+}
+
+impl EnvFeatureLowPass {
+    /// A filter with factor `alpha` (`drdp_motion::amp::low_pass_alpha`) started at every
+    /// env's `features` (`[env][AMP_FEATURE_DIM]`).
+    pub fn new(alpha: f32, features: &[f32]) -> EnvFeatureLowPass {
+        EnvFeatureLowPass {
+            alpha,
+            state: features.to_vec(),
+        }
+    }
+
+    /// Starts every env's filter again at `features` (after the envs restart).
+    pub fn restart(&mut self, features: &[f32]) {
+        self.state.copy_from_slice(features);
+    }
+
+    /// The filtered features of every env's current state: s.
+    pub fn current(&self) -> &[f32] {
+        &self.state
+    }
+
+    /// After a step: writes each env's filtered `reached` features (the state its step
+    /// reached) into `next` — s′ — and moves the filter there; an env whose episode `ended`
+    /// starts again at its new state's `features`.
+    pub fn step(&mut self, reached: &[f32], features: &[f32], ended: &[bool], next: &mut [f32]) {
+        let d = AMP_FEATURE_DIM;
+        for (e, &end) in ended.iter().enumerate() {
+            let r = e * d..(e + 1) * d;
+            for ((y, n), x) in self.state[r.clone()]
+                .iter_mut()
+                .zip(&mut next[r.clone()])
+                .zip(&reached[r.clone()])
+            {
+                // α = 1 (no filter) passes the features through bit for bit.
+                *n = if self.alpha == 1.0 {
+                    *x
+                } else {
+                    *y + self.alpha * (x - *y)
+                };
+                *y = *n;
+            }
+            if end {
+                self.state[r.clone()].copy_from_slice(&features[r]);
+            }
+        }
+    }
+}
+
 /// A ring buffer of flat rows (policy (s, s′) pairs).
 pub struct ReplayBuffer {
     pub dim: usize,
@@ -175,6 +230,26 @@ mod tests {
         cond.add_noise(&mut rows, 1.0, || 0.25);
         assert_eq!(&rows[DiscInput::PAIR..cond.width()], &[0.0, 0.0, 1.0]);
         assert_eq!(rows[0], plain[0] + 0.25);
+    }
+
+    #[test]
+    fn env_low_pass_filters_each_episode_from_its_first_state() {
+        let d = AMP_FEATURE_DIM;
+        let mut f = EnvFeatureLowPass::new(0.5, &[vec![0.0; d], vec![4.0; d]].concat());
+        let mut next = vec![0.0; 2 * d];
+        // Both reach 2: env 0 filters to 1, env 1 to 3; env 1's episode ends and its new
+        // state's features are 10.
+        let after = [vec![9.0; d], vec![10.0; d]].concat();
+        f.step(&vec![2.0; 2 * d], &after, &[false, true], &mut next);
+        assert_eq!((next[0], next[d]), (1.0, 3.0));
+        assert_eq!((f.current()[0], f.current()[d]), (1.0, 10.0));
+        f.step(&vec![3.0; 2 * d], &after, &[false, false], &mut next);
+        assert_eq!((next[0], next[d]), (2.0, 6.5));
+        // α = 1: no filtering, s′ is the reached state.
+        let mut raw = EnvFeatureLowPass::new(1.0, &vec![0.0; d]);
+        let mut n1 = vec![0.0; d];
+        raw.step(&vec![7.0; d], &vec![7.0; d], &[false], &mut n1);
+        assert_eq!(n1[0], 7.0);
     }
 
     #[test]

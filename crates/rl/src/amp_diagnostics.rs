@@ -54,7 +54,9 @@ impl Transitions {
 /// (s, s′) AMP-feature pairs of `policy` acting in `steps` policy steps of `envs` envs on
 /// `cfg`; pairs that straddle a reset are dropped. `action_noise`: N(0, σ²) added to every
 /// action, as PPO's exploration adds it during training rollouts (0: the policy's mean),
-/// white or AR(1) in time with `noise_correlation` ρ (`ppo.noise_correlation`).
+/// white or AR(1) in time with `noise_correlation` ρ (`ppo.noise_correlation`); the features
+/// low-passed with time constant `feature_filter_s` (`amp.feature_filter_s`; 0: raw), as the
+/// run's discriminator saw them.
 #[allow(clippy::too_many_arguments)]
 pub fn policy_transitions(
     policy: &mut dyn BatchPolicy,
@@ -65,11 +67,13 @@ pub fn policy_transitions(
     threads: usize,
     action_noise: f32,
     noise_correlation: f64,
+    feature_filter_s: f64,
     assets: &Path,
 ) -> Result<Transitions, drdp_sim::SimError> {
     use rand::SeedableRng;
     let mut noise_rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0xAC71_0A5E);
     let mut noise = crate::exploration::ExplorationNoise::new(envs, ACTION_DIM, noise_correlation);
+    let alpha = drdp_motion::amp::low_pass_alpha(feature_filter_s, cfg.control.policy_dt_s());
     let shared: Arc<EnvShared> = EnvShared::new(cfg, assets)?;
     let layout = shared.layout.clone();
     let mut venv = drdp_sim::VecEnv::new(shared, envs, seed, threads)?;
@@ -83,10 +87,12 @@ pub fn policy_transitions(
         pairs: Vec::with_capacity(envs * steps * 2 * AMP_FEATURE_DIM),
         commands: Vec::with_capacity(envs * steps),
     };
+    let mut low_pass = crate::amp::EnvFeatureLowPass::new(alpha, &venv.features);
     let mut before = vec![0.0f32; envs * AMP_FEATURE_DIM];
+    let mut reached = vec![0.0f32; envs * AMP_FEATURE_DIM];
     let mut commands = vec![[0.0f64; 3]; envs];
     for _ in 0..steps {
-        before.copy_from_slice(&venv.features);
+        before.copy_from_slice(low_pass.current());
         for (e, c) in commands.iter_mut().enumerate() {
             let p = &venv.privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM];
             let k = &p[PrivilegedLayout::COMMAND];
@@ -99,8 +105,11 @@ pub fn policy_transitions(
             }
         }
         venv.step(&actions)?;
-        for e in 0..envs {
-            let ended = venv.terminated[e] == 1 || venv.timed_out[e] == 1;
+        let ended: Vec<bool> = (0..envs)
+            .map(|e| venv.terminated[e] == 1 || venv.timed_out[e] == 1)
+            .collect();
+        low_pass.step(&venv.next_features, &venv.features, &ended, &mut reached);
+        for (e, &ended) in ended.iter().enumerate() {
             if ended {
                 policy.reset_env(e);
                 noise.new_episode(e);
@@ -108,7 +117,7 @@ pub fn policy_transitions(
             }
             let f = e * AMP_FEATURE_DIM..(e + 1) * AMP_FEATURE_DIM;
             out.pairs.extend_from_slice(&before[f.clone()]);
-            out.pairs.extend_from_slice(&venv.next_features[f]);
+            out.pairs.extend_from_slice(&reached[f]);
             out.commands.push(commands[e]);
         }
     }

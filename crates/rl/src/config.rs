@@ -264,6 +264,15 @@ pub struct AmpConfig {
     /// clips, and standing still — the stand clip, matched almost perfectly — earns more style
     /// reward than any stepping gait whatever the command (BENCHMARKS, session 21).
     pub condition_on_command: bool,
+    /// Time constant (s) of an exponential low-pass on the AMP features the discriminator
+    /// sees, policy and clips alike (0: none, SPEC's AMP). Each episode's filter starts at its
+    /// first state, each clip's at its first frame. The rollouts' white exploration noise
+    /// jitters the joint velocities from step to step, and the discriminator tells the policy
+    /// by that jitter alone (judged reference: ~0.3 % of noisy transitions against 27–60 % of
+    /// the same policy's mean-action ones, BENCHMARKS sessions 12 and 22), so in training the
+    /// style reward barely depends on the gait; a filter of a few steps removes most of the
+    /// jitter and keeps the stride (1.8 steps/s).
+    pub feature_filter_s: f64,
 }
 
 impl AmpConfig {
@@ -295,6 +304,7 @@ impl Default for AmpConfig {
             disc_learning_rate: 0.0,
             disc_steps: 0,
             condition_on_command: false,
+            feature_filter_s: 0.0,
         }
     }
 }
@@ -471,6 +481,12 @@ impl ExpertConfig {
         }
         if !(a.input_noise_std >= 0.0 && a.input_noise_std.is_finite()) {
             return bad("amp.input_noise_std", "must be ≥ 0 (0: no instance noise)");
+        }
+        if !(0.0..=1.0).contains(&a.feature_filter_s) {
+            return bad(
+                "amp.feature_filter_s",
+                "must lie in [0, 1] s (0: no filter; a few policy steps, e.g. 0.06)",
+            );
         }
         if !(a.disc_learning_rate >= 0.0 && a.disc_learning_rate < 1.0) {
             return bad(

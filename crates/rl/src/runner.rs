@@ -93,6 +93,8 @@ pub struct Runner {
     amp_norm: Option<Normalizer>,
     library: Option<Arc<MotionLibrary>>,
     replay: Option<ReplayBuffer>,
+    /// Each env's low-passed AMP features, with `amp.feature_filter_s` > 0.
+    amp_low_pass: Option<crate::amp::EnvFeatureLowPass>,
     rng: ChaCha8Rng,
     /// PPO's exploration noise (white, or AR(1) in time: `ppo.noise_correlation`).
     noise: crate::exploration::ExplorationNoise,
@@ -147,7 +149,11 @@ pub fn motion_library(
             .map(|c| w.get(&c.name).copied().unwrap_or(1.0))
             .collect()
     });
-    MotionLibrary::new(clips, weights, assets)
+    let mut lib = MotionLibrary::new(clips, weights, assets)?;
+    if amp.feature_filter_s > 0.0 {
+        lib.low_pass_features(amp.feature_filter_s);
+    }
+    Ok(lib)
 }
 
 /// The AMP-feature normalizer the discriminator's inputs go through: fitted on `library`'s
@@ -242,6 +248,11 @@ impl Runner {
                     .as_deref()
                     .filter(|_| cfg.amp.normalizer == AmpNormalizer::Expert);
                 amp_feature_normalizer(fit_on, &cfg.amp, clip)
+            }),
+            amp_low_pass: (cfg.amp.enabled && cfg.amp.feature_filter_s > 0.0).then(|| {
+                let dt = cfg.env.control.policy_dt_s();
+                let alpha = drdp_motion::amp::low_pass_alpha(cfg.amp.feature_filter_s, dt);
+                crate::amp::EnvFeatureLowPass::new(alpha, &venv.features)
             }),
             obs_norm: Normalizer::new(OBS_DIM, clip),
             critic_norm: Normalizer::new(PRIVILEGED_DIM, clip),
@@ -375,6 +386,9 @@ impl Runner {
         self.recent.clear();
         self.history.reset_all();
         self.noise.restart();
+        if let Some(f) = self.amp_low_pass.as_mut() {
+            f.restart(&self.venv.features);
+        }
         Ok(())
     }
 
@@ -476,9 +490,13 @@ impl Runner {
             // s of each (s, s′) pair: the features before the step, and the class of the
             // command the step follows.
             if self.amp_norm.is_some() {
+                let s = match &self.amp_low_pass {
+                    Some(f) => f.current(),
+                    None => &self.venv.features,
+                };
                 for (e, (p, f)) in pair
                     .chunks_mut(disc.width())
-                    .zip(self.venv.features.chunks(AMP_FEATURE_DIM))
+                    .zip(s.chunks(AMP_FEATURE_DIM))
                     .enumerate()
                 {
                     p[..AMP_FEATURE_DIM].copy_from_slice(f);
@@ -535,14 +553,32 @@ impl Runner {
         let mut style = vec![0.0f32; n];
         if let (Some(norm), Some(rb)) = (self.amp_norm.as_mut(), self.replay.as_mut()) {
             let disc = self.cfg.amp.disc_input();
+            let filtered;
+            let reached = match self.amp_low_pass.as_mut() {
+                Some(f) => {
+                    let ended: Vec<bool> = (0..n)
+                        .map(|e| self.venv.terminated[e] == 1 || self.venv.timed_out[e] == 1)
+                        .collect();
+                    let mut next = vec![0.0f32; n * AMP_FEATURE_DIM];
+                    f.step(
+                        &self.venv.next_features,
+                        &self.venv.features,
+                        &ended,
+                        &mut next,
+                    );
+                    filtered = next;
+                    &filtered
+                }
+                None => &self.venv.next_features,
+            };
             for (p, f) in pair
                 .chunks_mut(disc.width())
-                .zip(self.venv.next_features.chunks(AMP_FEATURE_DIM))
+                .zip(reached.chunks(AMP_FEATURE_DIM))
             {
                 p[AMP_FEATURE_DIM..2 * AMP_FEATURE_DIM].copy_from_slice(f);
             }
             if self.cfg.amp.normalizer == AmpNormalizer::Policy {
-                norm.update(&self.venv.next_features);
+                norm.update(reached);
             }
             disc.normalize(pair, norm);
             rb.push_rows(pair);

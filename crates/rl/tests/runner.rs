@@ -487,6 +487,34 @@ fn a_command_conditioned_run_resumes_exactly_and_its_discriminator_reads_the_cla
     std::fs::remove_dir_all(&b).ok();
 }
 
+/// `amp.feature_filter_s`: the run resumes exactly, and the clip features the discriminator
+/// sees are the raw ones low-passed along each clip.
+#[test]
+fn a_low_passed_run_resumes_exactly_and_its_clips_are_filtered_alike() {
+    let mut cfg = tiny();
+    cfg.amp.feature_filter_s = 0.1;
+    let (a, b, _) = straight_and_resumed(&cfg, "low-pass");
+    let assets = default_assets_dir();
+    let raw = drdp_rl::runner::motion_library(&tiny().amp, &assets).unwrap();
+    let filtered = drdp_rl::runner::motion_library(&cfg.amp, &assets).unwrap();
+    let alpha = drdp_motion::amp::low_pass_alpha(0.1, 1.0 / raw.clips()[0].fps);
+    let (f0, f1) = (raw.frame_features(0, 0), raw.frame_features(0, 1));
+    assert_eq!(filtered.frame_features(0, 0), f0);
+    for k in 0..drdp_motion::AMP_FEATURE_DIM {
+        let want = f0[k] + alpha * (f1[k] - f0[k]);
+        assert!((filtered.frame_features(0, 1)[k] - want).abs() < 1e-5);
+    }
+    let mut bad = tiny();
+    bad.amp.feature_filter_s = -0.1;
+    assert!(bad
+        .validate()
+        .unwrap_err()
+        .0
+        .contains("amp.feature_filter_s"));
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
+}
+
 /// An actor on a 3-frame observation history: the run resumes exactly, its config writes the
 /// key (and a 1-frame one does not), and the exported policy, fed one observation per step,
 /// acts like the trained actor on the stacked frames — the first observation repeated at the
