@@ -105,9 +105,7 @@ pub fn policy_transitions(
             }
         }
         venv.step(&actions)?;
-        let ended: Vec<bool> = (0..envs)
-            .map(|e| venv.terminated[e] == 1 || venv.timed_out[e] == 1)
-            .collect();
+        let ended = venv.ended();
         low_pass.step(&venv.next_features, &venv.features, &ended, &mut reached);
         for (e, &ended) in ended.iter().enumerate() {
             if ended {

@@ -553,20 +553,13 @@ impl Runner {
         let mut style = vec![0.0f32; n];
         if let (Some(norm), Some(rb)) = (self.amp_norm.as_mut(), self.replay.as_mut()) {
             let disc = self.cfg.amp.disc_input();
-            let filtered;
+            // s′: the state each step reached, through the filter when there is one.
+            let mut filtered = Vec::new();
             let reached = match self.amp_low_pass.as_mut() {
                 Some(f) => {
-                    let ended: Vec<bool> = (0..n)
-                        .map(|e| self.venv.terminated[e] == 1 || self.venv.timed_out[e] == 1)
-                        .collect();
-                    let mut next = vec![0.0f32; n * AMP_FEATURE_DIM];
-                    f.step(
-                        &self.venv.next_features,
-                        &self.venv.features,
-                        &ended,
-                        &mut next,
-                    );
-                    filtered = next;
+                    filtered.resize(n * AMP_FEATURE_DIM, 0.0);
+                    let (v, ended) = (&self.venv, self.venv.ended());
+                    f.step(&v.next_features, &v.features, &ended, &mut filtered);
                     &filtered
                 }
                 None => &self.venv.next_features,

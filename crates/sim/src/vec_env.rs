@@ -155,6 +155,15 @@ impl VecEnv {
         }
     }
 
+    /// Whether each env's episode ended (terminated or timed out) in the last step.
+    pub fn ended(&self) -> Vec<bool> {
+        self.terminated
+            .iter()
+            .zip(&self.timed_out)
+            .map(|(&t, &o)| t == 1 || o == 1)
+            .collect()
+    }
+
     /// Steps every env with `actions[env][ACTION_DIM]`; envs that end are reset at once.
     pub fn step(&mut self, actions: &[f32]) -> Result<()> {
         self.step_active(actions, None)
