@@ -89,6 +89,34 @@ pub fn style_reward(d: f32) -> f32 {
     (1.0 - 0.25 * (d - 1.0) * (d - 1.0)).max(0.0)
 }
 
+/// `k` conditioned discriminator rows of clip transitions under another clip frame's class
+/// (`amp.mismatched_class_fraction`), pairs normalized with `norm`. Each takes the class of a
+/// second drawn transition, redrawn up to 8 times until it differs; a transition whose draws
+/// all share its class is left out, so fewer than `k` rows come back only when nearly every
+/// clip frame has one class.
+pub fn mismatched_class_rows(
+    lib: &drdp_motion::MotionLibrary,
+    k: usize,
+    norm: &Normalizer,
+    rng: &mut impl rand::Rng,
+) -> Vec<f32> {
+    let input = DiscInput { conditioned: true };
+    let mut pair = vec![0.0f32; DiscInput::PAIR];
+    let mut donor = vec![0.0f32; DiscInput::PAIR];
+    let mut out = Vec::with_capacity(k * input.width());
+    for _ in 0..k {
+        let own = lib.sample_transitions(rng, &mut pair)[0];
+        let class = motion_class(own);
+        let other = (0..8)
+            .map(|_| lib.sample_transitions(rng, &mut donor)[0])
+            .find(|c| motion_class(*c) != class);
+        if let Some(c) = other {
+            out.extend(input.rows(&pair, &[c], norm));
+        }
+    }
+    out
+}
+
 /// Each env's low-passed AMP features (`amp.feature_filter_s`): the policy side of the
 /// discriminator's (s, s′) pairs when the features are filtered. An episode's filter starts at
 /// its first state's features, as `MotionLibrary::low_pass_features` starts a clip's.

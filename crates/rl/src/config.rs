@@ -273,6 +273,13 @@ pub struct AmpConfig {
     /// style reward barely depends on the gait; a filter of a few steps removes most of the
     /// jitter and keeps the stride (1.8 steps/s).
     pub feature_filter_s: f64,
+    /// With `condition_on_command`: this share of each discriminator batch's policy side is
+    /// clip transitions under another clip's class (a matching-aware discriminator, Reed et
+    /// al. 2016, GAN-INT-CLS), so D must learn that a motion under the wrong class is not
+    /// the reference — standing still under a turn class included — instead of ignoring
+    /// the class when the features alone tell the policy apart (0: none). The training log's
+    /// `disc_policy_accuracy` then counts these rows too.
+    pub mismatched_class_fraction: f64,
 }
 
 impl AmpConfig {
@@ -305,6 +312,7 @@ impl Default for AmpConfig {
             disc_steps: 0,
             condition_on_command: false,
             feature_filter_s: 0.0,
+            mismatched_class_fraction: 0.0,
         }
     }
 }
@@ -486,6 +494,18 @@ impl ExpertConfig {
             return bad(
                 "amp.feature_filter_s",
                 "must lie in [0, 1] s (0: no filter; a few policy steps, e.g. 0.06)",
+            );
+        }
+        if !(0.0..1.0).contains(&a.mismatched_class_fraction) {
+            return bad(
+                "amp.mismatched_class_fraction",
+                "must lie in [0, 1) (0: none), e.g. 0.25",
+            );
+        }
+        if a.mismatched_class_fraction > 0.0 && !a.condition_on_command {
+            return bad(
+                "amp.mismatched_class_fraction",
+                "needs amp.condition_on_command = true (without classes nothing can mismatch)",
             );
         }
         if !(a.disc_learning_rate >= 0.0 && a.disc_learning_rate < 1.0) {

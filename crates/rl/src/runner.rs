@@ -673,11 +673,17 @@ impl Runner {
             self.iteration as u64,
         ));
         let disc = self.cfg.amp.disc_input();
+        let mismatched = self.cfg.amp.mismatched_class_fraction;
         let mut sampler = move |m: usize| {
             use rand::Rng;
             let idx: Vec<usize> = (0..m).map(|_| sample_rng.random_range(0..rb.len)).collect();
             let mut pol = Vec::new();
             rb.gather(&idx, &mut pol);
+            if mismatched > 0.0 {
+                let k = (m as f64 * mismatched).round() as usize;
+                let rows = crate::amp::mismatched_class_rows(&lib, k, &norm, &mut sample_rng);
+                pol[..rows.len()].copy_from_slice(&rows);
+            }
             let mut pairs = vec![0.0f32; m * 2 * AMP_FEATURE_DIM];
             let commands = lib.sample_transitions(&mut sample_rng, &mut pairs);
             let mut exp = disc.rows(&pairs, &commands, &norm);

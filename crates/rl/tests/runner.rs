@@ -515,6 +515,74 @@ fn a_low_passed_run_resumes_exactly_and_its_clips_are_filtered_alike() {
     std::fs::remove_dir_all(&b).ok();
 }
 
+/// `amp.mismatched_class_fraction`: clip transitions under another clip's class. With only
+/// the stand and forward-walk clips drawn, every stand transition comes back under the walk
+/// class and every walking one under the stand class; a run with them resumes exactly; the
+/// key needs the conditioning.
+#[test]
+fn mismatched_class_rows_carry_another_clips_class_and_the_run_resumes_exactly() {
+    use rand::SeedableRng;
+    let assets = default_assets_dir();
+    let mut amp = tiny().amp;
+    let lib0 = drdp_rl::runner::motion_library(&amp, &assets).unwrap();
+    amp.clip_weights = Some(
+        lib0.clips()
+            .iter()
+            .map(|c| {
+                let w = ["stand", "walk_forward"].contains(&c.name.as_str()) as u8 as f64;
+                (c.name.clone(), w)
+            })
+            .collect(),
+    );
+    let lib = drdp_rl::runner::motion_library(&amp, &assets).unwrap();
+    let norm = drdp_rl::normalizer::Normalizer::new(drdp_motion::AMP_FEATURE_DIM, 100.0);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let rows = drdp_rl::amp::mismatched_class_rows(&lib, 200, &norm, &mut rng);
+    let w = 2 * drdp_motion::AMP_FEATURE_DIM + drdp_motion::MOTION_CLASS_DIM;
+    assert!(rows.len() >= 150 * w, "{} rows", rows.len() / w);
+    // Which clip a row's s came from: the nearest frame (the normalizer divides by 1.01).
+    let nearest = |x: &[f32], clip: usize| -> f32 {
+        (0..lib.clips()[clip].frames())
+            .map(|f| {
+                let g = lib.frame_features(clip, f);
+                x.iter()
+                    .zip(g)
+                    .map(|(a, b)| (a * 1.01 - b).powi(2))
+                    .sum::<f32>()
+            })
+            .fold(f32::INFINITY, f32::min)
+    };
+    let index = |name: &str| lib.clips().iter().position(|c| c.name == name).unwrap();
+    let (si, wi) = (index("stand"), index("walk_forward"));
+    let (mut stand, mut walk) = (0, 0);
+    for r in rows.chunks(w) {
+        let s = &r[..drdp_motion::AMP_FEATURE_DIM];
+        let from_stand = nearest(s, si) < nearest(s, wi);
+        match (from_stand, &r[w - 3..]) {
+            (true, [1.0, 0.0, 0.0]) => stand += 1,
+            (false, [0.0, 0.0, 0.0]) => walk += 1,
+            (_, c) => panic!(
+                "a transition of the {} clip under class {c:?}",
+                if from_stand { "stand" } else { "walk" }
+            ),
+        }
+    }
+    assert!(stand > 10 && walk > 10, "{stand} stand, {walk} walk");
+
+    let mut cfg = tiny();
+    cfg.amp.condition_on_command = true;
+    cfg.amp.mismatched_class_fraction = 0.25;
+    let (a, b, _) = straight_and_resumed(&cfg, "mismatch");
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
+    cfg.amp.condition_on_command = false;
+    assert!(cfg
+        .validate()
+        .unwrap_err()
+        .0
+        .contains("amp.condition_on_command"));
+}
+
 /// An actor on a 3-frame observation history: the run resumes exactly, its config writes the
 /// key (and a 1-frame one does not), and the exported policy, fed one observation per step,
 /// acts like the trained actor on the stacked frames — the first observation repeated at the
