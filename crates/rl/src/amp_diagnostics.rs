@@ -6,7 +6,7 @@
 use crate::normalizer::Normalizer;
 use drdp_motion::feature_stats::{frechet_distance, select_columns};
 use drdp_motion::{MotionLibrary, AMP_FEATURE_DIM};
-use drdp_sim::{BatchPolicy, EnvShared, PrivilegedLayout, SimConfig, ACTION_DIM, PRIVILEGED_DIM};
+use drdp_sim::{BatchPolicy, EnvShared, PrivilegedLayout, SimConfig, ACTION_DIM};
 use std::ops::Range;
 use std::path::Path;
 use std::sync::Arc;
@@ -94,9 +94,7 @@ pub fn policy_transitions(
     for _ in 0..steps {
         before.copy_from_slice(low_pass.current());
         for (e, c) in commands.iter_mut().enumerate() {
-            let p = &venv.privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM];
-            let k = &p[PrivilegedLayout::COMMAND];
-            *c = [k[0] as f64, k[1] as f64, k[2] as f64];
+            *c = PrivilegedLayout::command(&venv.privileged, e);
         }
         policy.act(&venv.obs, &venv.privileged, &mut actions);
         if action_noise > 0.0 {

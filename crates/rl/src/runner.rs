@@ -500,9 +500,8 @@ impl Runner {
                     .enumerate()
                 {
                     p[..AMP_FEATURE_DIM].copy_from_slice(f);
-                    let c = &self.venv.privileged[e * PRIVILEGED_DIM..(e + 1) * PRIVILEGED_DIM]
-                        [drdp_sim::PrivilegedLayout::COMMAND];
-                    disc.set_class(p, [c[0] as f64, c[1] as f64, c[2] as f64]);
+                    let c = drdp_sim::PrivilegedLayout::command(&self.venv.privileged, e);
+                    disc.set_class(p, c);
                 }
             }
             self.venv

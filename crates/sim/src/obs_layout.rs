@@ -45,6 +45,12 @@ impl PrivilegedLayout {
         ("base_ang_vel", Self::BASE_ANG_VEL),
         ("policy_obs", Self::POLICY_OBS),
     ];
+
+    /// The command (vx, vy, yaw rate) of env `e` in a `[env][DIM]` privileged buffer.
+    pub fn command(privileged: &[f32], e: usize) -> [f64; 3] {
+        let c = &privileged[e * Self::DIM..(e + 1) * Self::DIM][Self::COMMAND];
+        [c[0] as f64, c[1] as f64, c[2] as f64]
+    }
 }
 
 #[cfg(test)]
