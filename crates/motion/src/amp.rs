@@ -49,11 +49,25 @@ pub fn low_pass_alpha(tau_s: f64, dt_s: f64) -> f32 {
 /// episode's features go through from its first step (`amp.feature_filter_s`).
 pub fn low_pass_frames(frames: &mut [f32], alpha: f32) {
     let d = AMP_FEATURE_DIM;
+    let mut raw = vec![0.0f32; d];
     for t in 1..frames.len() / d {
         let (done, rest) = frames.split_at_mut(t * d);
-        for (y, prev) in rest[..d].iter_mut().zip(&done[(t - 1) * d..]) {
-            *y = prev + alpha * (*y - prev);
-        }
+        let (prev, y) = (&done[(t - 1) * d..], &mut rest[..d]);
+        raw.copy_from_slice(y);
+        y.copy_from_slice(prev);
+        low_pass_step(y, &raw, alpha);
+    }
+}
+
+/// One step of the low-pass, y ← y + α (x − y), element by element; α = 1 passes x through
+/// bit for bit (an unfiltered run's features stay exactly the raw ones).
+pub fn low_pass_step(y: &mut [f32], x: &[f32], alpha: f32) {
+    if alpha == 1.0 {
+        y.copy_from_slice(x);
+        return;
+    }
+    for (y, x) in y.iter_mut().zip(x) {
+        *y += alpha * (x - *y);
     }
 }
 

@@ -170,13 +170,23 @@ impl MotionLibrary {
         let pair = 2 * AMP_FEATURE_DIM;
         let mut commands = Vec::with_capacity(out.len() / pair);
         for chunk in out.chunks_mut(pair) {
-            let c = self.sample_clip(rng);
-            let frame = rng.random_range(0..self.clips[c].frames() - 1);
+            let (c, frame) = self.sample_transition_start(rng);
             chunk[..AMP_FEATURE_DIM].copy_from_slice(self.frame_features(c, frame));
             chunk[AMP_FEATURE_DIM..].copy_from_slice(self.frame_features(c, frame + 1));
-            commands.push(self.commands[c][frame]);
+            commands.push(self.frame_command_of(c, frame));
         }
         commands
+    }
+
+    /// (clip, frame) of one expert transition's s, drawn as `sample_transitions` draws it.
+    pub fn sample_transition_start(&self, rng: &mut impl Rng) -> (usize, usize) {
+        let c = self.sample_clip(rng);
+        (c, rng.random_range(0..self.clips[c].frames() - 1))
+    }
+
+    /// The command clip `clip` follows at `frame` (`frame_command`, precomputed).
+    pub fn frame_command_of(&self, clip: usize, frame: usize) -> [f64; 3] {
+        self.commands[clip][frame]
     }
 }
 

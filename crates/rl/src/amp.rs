@@ -102,13 +102,16 @@ pub fn mismatched_class_rows(
 ) -> Vec<f32> {
     let input = DiscInput { conditioned: true };
     let mut pair = vec![0.0f32; DiscInput::PAIR];
-    let mut donor = vec![0.0f32; DiscInput::PAIR];
     let mut out = Vec::with_capacity(k * input.width());
     for _ in 0..k {
         let own = lib.sample_transitions(rng, &mut pair)[0];
         let class = motion_class(own);
+        // A donor needs only its command: drawn as a transition is, without its features.
         let other = (0..8)
-            .map(|_| lib.sample_transitions(rng, &mut donor)[0])
+            .map(|_| {
+                let (c, f) = lib.sample_transition_start(rng);
+                lib.frame_command_of(c, f)
+            })
             .find(|c| motion_class(*c) != class);
         if let Some(c) = other {
             out.extend(input.rows(&pair, &[c], norm));
@@ -123,6 +126,8 @@ pub fn mismatched_class_rows(
 pub struct EnvFeatureLowPass {
     alpha: f32,
     state: Vec<f32>,
+    /// The last step's s′ (it differs from `state` for envs whose episode ended).
+    next: Vec<f32>,
 }
 
 impl EnvFeatureLowPass {
@@ -132,6 +137,7 @@ impl EnvFeatureLowPass {
         EnvFeatureLowPass {
             alpha,
             state: features.to_vec(),
+            next: features.to_vec(),
         }
     }
 
@@ -145,30 +151,24 @@ impl EnvFeatureLowPass {
         &self.state
     }
 
-    /// After a step: writes each env's filtered `reached` features (the state its step
-    /// reached) into `next` — s′ — and moves the filter there; an env whose episode `ended`
-    /// starts again at its new state's `features`.
-    pub fn step(&mut self, reached: &[f32], features: &[f32], ended: &[bool], next: &mut [f32]) {
+    /// After a step: filters each env's `reached` features (the state its step reached) into
+    /// s′, returned, and moves the filter there; an env whose episode `ended` starts again at
+    /// its new state's `features`.
+    pub fn step(&mut self, reached: &[f32], features: &[f32], ended: &[bool]) -> &[f32] {
         let d = AMP_FEATURE_DIM;
         for (e, &end) in ended.iter().enumerate() {
             let r = e * d..(e + 1) * d;
-            for ((y, n), x) in self.state[r.clone()]
-                .iter_mut()
-                .zip(&mut next[r.clone()])
-                .zip(&reached[r.clone()])
-            {
-                // α = 1 (no filter) passes the features through bit for bit.
-                *n = if self.alpha == 1.0 {
-                    *x
-                } else {
-                    *y + self.alpha * (x - *y)
-                };
-                *y = *n;
-            }
+            drdp_motion::amp::low_pass_step(
+                &mut self.state[r.clone()],
+                &reached[r.clone()],
+                self.alpha,
+            );
+            self.next[r.clone()].copy_from_slice(&self.state[r.clone()]);
             if end {
                 self.state[r.clone()].copy_from_slice(&features[r]);
             }
         }
+        &self.next
     }
 }
 
@@ -264,19 +264,17 @@ mod tests {
     fn env_low_pass_filters_each_episode_from_its_first_state() {
         let d = AMP_FEATURE_DIM;
         let mut f = EnvFeatureLowPass::new(0.5, &[vec![0.0; d], vec![4.0; d]].concat());
-        let mut next = vec![0.0; 2 * d];
         // Both reach 2: env 0 filters to 1, env 1 to 3; env 1's episode ends and its new
         // state's features are 10.
         let after = [vec![9.0; d], vec![10.0; d]].concat();
-        f.step(&vec![2.0; 2 * d], &after, &[false, true], &mut next);
+        let next = f.step(&vec![2.0; 2 * d], &after, &[false, true]).to_vec();
         assert_eq!((next[0], next[d]), (1.0, 3.0));
         assert_eq!((f.current()[0], f.current()[d]), (1.0, 10.0));
-        f.step(&vec![3.0; 2 * d], &after, &[false, false], &mut next);
+        let next = f.step(&vec![3.0; 2 * d], &after, &[false, false]).to_vec();
         assert_eq!((next[0], next[d]), (2.0, 6.5));
         // α = 1: no filtering, s′ is the reached state.
         let mut raw = EnvFeatureLowPass::new(1.0, &vec![0.0; d]);
-        let mut n1 = vec![0.0; d];
-        raw.step(&vec![7.0; d], &vec![7.0; d], &[false], &mut n1);
+        let n1 = raw.step(&vec![7.0; d], &vec![7.0; d], &[false]).to_vec();
         assert_eq!(n1[0], 7.0);
     }
 

@@ -89,7 +89,6 @@ pub fn policy_transitions(
     };
     let mut low_pass = crate::amp::EnvFeatureLowPass::new(alpha, &venv.features);
     let mut before = vec![0.0f32; envs * AMP_FEATURE_DIM];
-    let mut reached = vec![0.0f32; envs * AMP_FEATURE_DIM];
     let mut commands = vec![[0.0f64; 3]; envs];
     for _ in 0..steps {
         before.copy_from_slice(low_pass.current());
@@ -104,7 +103,7 @@ pub fn policy_transitions(
         }
         venv.step(&actions)?;
         let ended = venv.ended();
-        low_pass.step(&venv.next_features, &venv.features, &ended, &mut reached);
+        let reached = low_pass.step(&venv.next_features, &venv.features, &ended);
         for (e, &ended) in ended.iter().enumerate() {
             if ended {
                 policy.reset_env(e);

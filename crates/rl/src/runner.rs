@@ -553,15 +553,10 @@ impl Runner {
         if let (Some(norm), Some(rb)) = (self.amp_norm.as_mut(), self.replay.as_mut()) {
             let disc = self.cfg.amp.disc_input();
             // s′: the state each step reached, through the filter when there is one.
-            let mut filtered = Vec::new();
+            let v = &self.venv;
             let reached = match self.amp_low_pass.as_mut() {
-                Some(f) => {
-                    filtered.resize(n * AMP_FEATURE_DIM, 0.0);
-                    let (v, ended) = (&self.venv, self.venv.ended());
-                    f.step(&v.next_features, &v.features, &ended, &mut filtered);
-                    &filtered
-                }
-                None => &self.venv.next_features,
+                Some(f) => f.step(&v.next_features, &v.features, &v.ended()),
+                None => &v.next_features,
             };
             for (p, f) in pair
                 .chunks_mut(disc.width())
