@@ -53,6 +53,9 @@ pub struct IterationStats {
     pub steps_per_s: f64,
     pub rollout_s: f64,
     pub update_s: f64,
+    /// Where the rollout's time went (absent in logs written before it was measured).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rollout_split: Option<RolloutSplit>,
     /// Mean over recently finished episodes of the summed (scaled) reward.
     pub mean_return: f64,
     pub mean_episode_length_s: f64,
@@ -65,6 +68,18 @@ pub struct IterationStats {
     /// Curriculum stages in force (absent without a curriculum).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub curriculum_stages: Option<usize>,
+}
+
+/// The rollout's wall time by stage (s per iteration): what item 6 of issue 16 asks to see
+/// (physics, inference); the rest of `rollout_s` is observation handling, rewards and returns.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize)]
+pub struct RolloutSplit {
+    /// `VecEnv::step`: the physics, observations, rewards and resets of every env.
+    pub physics_s: f64,
+    /// The actor and critic on the batch (and the mirrored observations, when on).
+    pub policy_s: f64,
+    /// The discriminator's scores and the replay buffer (AMP only).
+    pub style_s: f64,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -180,6 +195,7 @@ struct RolloutSums {
     style: f64,
     task: f64,
     terms: Vec<f64>,
+    split: RolloutSplit,
 }
 
 impl Runner {
@@ -481,12 +497,14 @@ impl Runner {
             let obs = Self::normalized(&mut self.obs_norm, self.history.stacked(), false);
             let cobs = Self::normalized(&mut self.critic_norm, &self.venv.privileged, true);
             let noise = self.noise.next(&mut self.rng);
+            let t = Instant::now();
             let out = self.learner.act(&obs, &cobs, noise);
             if let Some(m) = &self.obs_mirror {
                 let mut mirrored = m.apply(self.history.stacked());
                 self.obs_norm.apply(&mut mirrored);
                 self.storage.record_mirrored_obs(&mirrored);
             }
+            sums.split.policy_s += t.elapsed().as_secs_f64();
             // s of each (s, s′) pair: the features before the step, and the class of the
             // command the step follows.
             if self.amp_norm.is_some() {
@@ -504,10 +522,14 @@ impl Runner {
                     disc.set_class(p, c);
                 }
             }
+            let t = Instant::now();
             self.venv
                 .step(&out.actions)
                 .expect("action buffer has the env's size");
+            sums.split.physics_s += t.elapsed().as_secs_f64();
+            let t = Instant::now();
             let style = self.style_rewards(&mut pair);
+            sums.split.style_s += t.elapsed().as_secs_f64();
             let mut rewards = vec![0.0f32; n];
             let mut dones = vec![0u8; n];
             let mut timeouts = Vec::new();
@@ -715,6 +737,7 @@ impl Runner {
             steps_per_s: count / (rollout_s + update_s),
             rollout_s,
             update_s,
+            rollout_split: Some(sums.split),
             mean_return: ret,
             mean_episode_length_s: len * self.cfg.env.control.policy_dt_s(),
             tracking_error: sums.track / count,

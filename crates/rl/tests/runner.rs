@@ -36,7 +36,7 @@ fn metrics(d: &PathBuf) -> Vec<serde_json::Value> {
         .map(|l| {
             let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
             // Timings differ between runs; everything else must not.
-            for k in ["steps_per_s", "rollout_s", "update_s"] {
+            for k in ["steps_per_s", "rollout_s", "update_s", "rollout_split"] {
                 v.as_object_mut().unwrap().remove(k);
             }
             v
