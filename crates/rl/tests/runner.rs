@@ -69,6 +69,23 @@ fn straight_and_resumed(cfg: &ExpertConfig, name: &str) -> (PathBuf, PathBuf, Ru
 #[test]
 fn resumed_run_continues_exactly() {
     let (a, b, _) = straight_and_resumed(&tiny(), "plain");
+    // Every line says where its rollout's time went, within the rollout's wall time.
+    for line in std::fs::read_to_string(a.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+    {
+        let s: drdp_rl::runner::IterationStats = serde_json::from_str(line).unwrap();
+        let p = s.rollout_split.expect("rollout_split logged");
+        assert!(
+            p.physics_s > 0.0 && p.policy_s > 0.0 && p.style_s > 0.0,
+            "{p:?}"
+        );
+        assert!(
+            p.physics_s + p.policy_s + p.style_s <= s.rollout_s,
+            "{p:?} vs {}",
+            s.rollout_s
+        );
+    }
     let ta = std::fs::read(a.join("policy/policy.safetensors")).unwrap();
     let tb = std::fs::read(b.join("policy/policy.safetensors")).unwrap();
     assert!(ta == tb, "final weights differ");
