@@ -684,6 +684,13 @@ pub struct RewardConfig {
     /// `exponential`.
     #[serde(skip_serializing_if = "is_default_sigma")]
     pub tracking_sigma: f64,
+    /// The yaw term's own σ, when set; `tracking_sigma` for both terms when not (the
+    /// default, not written). Why: at σ 0.25 standing still under a 0.5 rad/s turn in place
+    /// keeps exp(−1) = 37 % of the yaw term, and a tighter σ for both terms also makes the
+    /// linear term charge the sway of stepping in place more (a 0.14 m/s wobble costs 8 % at
+    /// 0.25, 18 % at 0.1): what turning gains on the yaw term it loses on the linear one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub yaw_tracking_sigma: Option<f64>,
 }
 
 const LEGGED_GYM_TRACKING_SIGMA: f64 = 0.25;
@@ -711,6 +718,7 @@ impl Default for RewardConfig {
             yaw_tracking_filter_s: None,
             tracking_kernel: TrackingKernel::Exponential,
             tracking_sigma: LEGGED_GYM_TRACKING_SIGMA,
+            yaw_tracking_sigma: None,
         }
     }
 }
@@ -720,6 +728,9 @@ impl RewardConfig {
         non_negative("rewards.tracking_filter_s", self.tracking_filter_s)?;
         if let Some(tau) = self.yaw_tracking_filter_s {
             non_negative("rewards.yaw_tracking_filter_s", tau)?;
+        }
+        if let Some(sigma) = self.yaw_tracking_sigma {
+            positive("rewards.yaw_tracking_sigma", sigma)?;
         }
         positive("rewards.tracking_sigma", self.tracking_sigma)
     }
@@ -1285,6 +1296,11 @@ mod tests {
             "[rewards]\nyaw_tracking_filter_s = 0.5\n",
         );
         assert_eq!(yaw.rewards.yaw_tracking_filter_s, Some(0.5));
+        let sigma = check_late_key(
+            &["yaw_tracking_sigma"],
+            "[rewards]\nyaw_tracking_sigma = 0.1\n",
+        );
+        assert_eq!(sigma.rewards.yaw_tracking_sigma, Some(0.1));
     }
 
     #[test]
@@ -1336,6 +1352,10 @@ mod tests {
             ),
             ("[commands]\nheading_gain = 0\n", "commands.heading_gain"),
             ("[rewards]\ntracking_sigma = 0\n", "rewards.tracking_sigma"),
+            (
+                "[rewards]\nyaw_tracking_sigma = -0.1\n",
+                "rewards.yaw_tracking_sigma",
+            ),
             (
                 "[rewards]\ntracking_kernel = \"laplace\"\n",
                 "tracking_kernel",

@@ -624,7 +624,7 @@ impl H1Env {
             tracking_ang_vel: w.tracking_ang_vel
                 * rewards::ang_vel_tracking(
                     w.tracking_kernel,
-                    w.tracking_sigma,
+                    w.yaw_tracking_sigma.unwrap_or(w.tracking_sigma),
                     self.command[2],
                     tv[2],
                 ),

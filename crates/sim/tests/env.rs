@@ -704,15 +704,17 @@ fn tracking_terms_follow(
     kernel: TrackingKernel,
     by_hand: TrackingKernel,
 ) -> (f64, f64) {
-    let (err, gap, _) = tracking_terms_follow_with(filter_s, None, kernel, by_hand);
+    let (err, gap, _) = tracking_terms_follow_with(filter_s, None, None, kernel, by_hand);
     (err, gap)
 }
 
-/// As `tracking_terms_follow`, with the yaw term's own filter `yaw_filter_s`; also returns
-/// the largest gap between the linear term and the one of the instantaneous velocities.
+/// As `tracking_terms_follow`, with the yaw term's own filter `yaw_filter_s` and σ
+/// `yaw_sigma` (both env and hand-made terms); also returns the largest gap between the
+/// linear term and the one of the instantaneous velocities.
 fn tracking_terms_follow_with(
     filter_s: f64,
     yaw_filter_s: Option<f64>,
+    yaw_sigma: Option<f64>,
     kernel: TrackingKernel,
     by_hand: TrackingKernel,
 ) -> (f64, f64, f64) {
@@ -723,6 +725,7 @@ fn tracking_terms_follow_with(
     cfg.rewards.yaw_tracking_filter_s = yaw_filter_s;
     cfg.rewards.tracking_kernel = kernel;
     cfg.rewards.tracking_sigma = 0.3;
+    cfg.rewards.yaw_tracking_sigma = yaw_sigma;
     let dt = cfg.control.policy_dt_s();
     let mut env = H1Env::new(shared(cfg), 3, 0);
     let planar = |env: &H1Env| {
@@ -759,12 +762,12 @@ fn tracking_terms_follow_with(
             f[k] += alphas[k] * (v[k] - f[k]);
         }
         let c = env.command();
-        let k = |e: f64| match by_hand {
+        let k = |e: f64, sigma: f64| match by_hand {
             TrackingKernel::Exponential => (-e).exp(),
-            TrackingKernel::Gaussian => (-e * e / 0.3).exp(),
+            TrackingKernel::Gaussian => (-e * e / sigma).exp(),
         };
-        let lin = |u: [f64; 3]| k(((c[0] - u[0]).powi(2) + (c[1] - u[1]).powi(2)).sqrt());
-        let ang = |u: [f64; 3]| k((c[2] - u[2]).abs());
+        let lin = |u: [f64; 3]| k(((c[0] - u[0]).powi(2) + (c[1] - u[1]).powi(2)).sqrt(), 0.3);
+        let ang = |u: [f64; 3]| k((c[2] - u[2]).abs(), yaw_sigma.unwrap_or(0.3));
         let (tl, ta) = (
             r.terms.tracking_lin_vel as f64,
             r.terms.tracking_ang_vel as f64,
@@ -788,7 +791,7 @@ fn tracking_filter_low_passes_the_velocities_the_tracking_terms_see() {
     let (err, gap) = tracking_terms_follow(0.0, Exp, Exp);
     assert!(err < 1e-5 && gap < 1e-5, "{err} {gap}");
     // The yaw term on its own filter: yaw low-passed, the linear term instantaneous.
-    let (err, gap, lin_gap) = tracking_terms_follow_with(0.0, Some(0.5), Exp, Exp);
+    let (err, gap, lin_gap) = tracking_terms_follow_with(0.0, Some(0.5), None, Exp, Exp);
     assert!(
         err < 1e-5,
         "terms off the hand-filtered velocities by {err}"
@@ -796,7 +799,7 @@ fn tracking_filter_low_passes_the_velocities_the_tracking_terms_see() {
     assert!(gap > 0.05, "yaw term within {gap} of the instantaneous one");
     assert!(lin_gap < 1e-5, "linear term filtered: {lin_gap}");
     // And the other way: linear filtered, yaw instantaneous.
-    let (err, gap, lin_gap) = tracking_terms_follow_with(0.3, Some(0.0), Exp, Exp);
+    let (err, gap, lin_gap) = tracking_terms_follow_with(0.3, Some(0.0), None, Exp, Exp);
     assert!(err < 1e-5 && gap < 1e-5, "{err} {gap}");
     assert!(
         lin_gap > 0.01,
@@ -814,6 +817,35 @@ fn gaussian_tracking_kernel_scores_the_error_squared_over_sigma() {
         off > 0.01,
         "the gaussian run's terms match exp(−e) within {off}"
     );
+    // The yaw term on its own σ (0.05 against the linear term's 0.3): the env pays exactly
+    // the hand-made terms, and less than with one σ for both.
+    let (err, _, _) = tracking_terms_follow_with(0.0, None, Some(0.05), Gauss, Gauss);
+    assert!(err < 1e-5, "terms off the per-term kernels by {err}");
+    let mut cfg = config(&[]);
+    cfg.rewards.tracking_kernel = Gauss;
+    cfg.rewards.tracking_sigma = 0.3;
+    cfg.rewards.yaw_tracking_sigma = Some(0.05);
+    let tight = yaw_terms_under_jitter(cfg.clone());
+    cfg.rewards.yaw_tracking_sigma = None;
+    let loose = yaw_terms_under_jitter(cfg);
+    assert!(
+        tight < loose - 0.01,
+        "yaw term at σ 0.05 {tight} not below σ 0.3's {loose}"
+    );
+}
+
+/// The mean yaw term over 40 jittery steps of env 3 under `cfg`.
+fn yaw_terms_under_jitter(cfg: SimConfig) -> f64 {
+    let mut env = H1Env::new(shared(cfg), 3, 0);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut sum = 0.0;
+    for _ in 0..40 {
+        let a: Vec<f32> = (0..ACTION_DIM)
+            .map(|_| rng.random_range(-0.3..0.3))
+            .collect();
+        sum += env.step(&a).terms.tracking_ang_vel as f64;
+    }
+    sum / 40.0
 }
 
 /// A reference-state source that starts every episode in the default pose but says it is in
