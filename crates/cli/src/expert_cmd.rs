@@ -65,7 +65,7 @@ impl Episodes {
     /// with `style`, also against the shipped clip nearest the command.
     pub(crate) fn evaluate(
         &self,
-        policy: &mut ExpertPolicy,
+        policy: &mut dyn drdp_sim::BatchPolicy,
         target: Target,
         cfg: Option<drdp_sim::SimConfig>,
         style: bool,
@@ -108,6 +108,10 @@ pub struct EvalArgs {
     /// physics.terrain_contacts=feet (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     settings: Vec<String>,
+    /// Act with N(0, σ²) added to every action, as PPO's training rollouts do (0: the mean
+    /// actions, the study's protocol).
+    #[arg(long, default_value_t = 0.0)]
+    action_noise: f32,
     #[arg(long)]
     json: bool,
 }
@@ -307,7 +311,17 @@ fn eval(a: EvalArgs) -> Result<()> {
             Some(c)
         }
     };
-    let result = a.episodes.evaluate(&mut policy, target, cfg, true)?;
+    anyhow::ensure!(
+        a.action_noise >= 0.0 && a.action_noise.is_finite(),
+        "--action-noise must be ≥ 0"
+    );
+    let result = match a.action_noise {
+        0.0 => a.episodes.evaluate(&mut policy, target, cfg, true)?,
+        sigma => {
+            let mut noisy = drdp_rl::exploration::NoisyPolicy::new(policy, sigma, a.episodes.seed);
+            a.episodes.evaluate(&mut noisy, target, cfg, true)?
+        }
+    };
     if a.json {
         println!("{}", serde_json::to_string(&result)?);
     } else {

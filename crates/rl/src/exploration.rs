@@ -64,11 +64,95 @@ impl ExplorationNoise {
     }
 }
 
+/// A policy acting with white exploration noise N(0, σ²) on top of its mean actions — the
+/// actions a training rollout takes (`drdp expert eval --action-noise σ`). Why: a policy's
+/// mean actions and its noisy ones can do different things (the turn probe's mean actions
+/// stand under turn commands while its training yaw term says the noisy rollouts turn), and
+/// evaluations see only the mean unless asked.
+pub struct NoisyPolicy<P> {
+    inner: P,
+    sigma: f32,
+    rng: rand_chacha::ChaCha8Rng,
+    noise: Option<ExplorationNoise>,
+}
+
+impl<P: drdp_sim::BatchPolicy> NoisyPolicy<P> {
+    pub fn new(inner: P, sigma: f32, seed: u64) -> NoisyPolicy<P> {
+        use rand::SeedableRng;
+        NoisyPolicy {
+            inner,
+            sigma,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x4E01_5E00),
+            noise: None,
+        }
+    }
+}
+
+impl<P: drdp_sim::BatchPolicy> drdp_sim::BatchPolicy for NoisyPolicy<P> {
+    fn act(&mut self, obs: &[f32], privileged: &[f32], actions: &mut [f32]) {
+        self.inner.act(obs, privileged, actions);
+        let dim = drdp_sim::ACTION_DIM;
+        let envs = actions.len() / dim;
+        let noise = self
+            .noise
+            .get_or_insert_with(|| ExplorationNoise::new(envs, dim, 0.0));
+        // White noise: a batch of fewer rows than the first (an evaluation that stopped
+        // stepping finished episodes) takes the first draws of a full batch.
+        let z = noise.next(&mut self.rng);
+        for (a, z) in actions.iter_mut().zip(z) {
+            *a += self.sigma * z;
+        }
+    }
+    fn reset_env(&mut self, env: usize) {
+        self.inner.reset_env(env);
+    }
+    fn name(&self) -> String {
+        format!("{}+noise{}", self.inner.name(), self.sigma)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use drdp_sim::BatchPolicy;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
+
+    /// Acts 0.5 everywhere.
+    struct Half;
+    impl BatchPolicy for Half {
+        fn act(&mut self, _obs: &[f32], _privileged: &[f32], actions: &mut [f32]) {
+            actions.iter_mut().for_each(|a| *a = 0.5);
+        }
+        fn name(&self) -> String {
+            "half".into()
+        }
+    }
+
+    #[test]
+    fn noisy_policy_adds_sigma_times_white_noise_reproducibly() {
+        let dim = drdp_sim::ACTION_DIM;
+        let (envs, steps) = (8, 2000);
+        let run = |sigma: f32, seed: u64| {
+            let mut p = NoisyPolicy::new(Half, sigma, seed);
+            let mut out = Vec::new();
+            let mut a = vec![0.0f32; envs * dim];
+            for _ in 0..steps {
+                p.act(&[], &[], &mut a);
+                out.extend_from_slice(&a);
+            }
+            out
+        };
+        let a = run(0.3, 1);
+        assert_eq!(a, run(0.3, 1), "same seed, same actions");
+        assert_ne!(a, run(0.3, 2));
+        let n = a.len() as f64;
+        let mean = a.iter().map(|&x| x as f64).sum::<f64>() / n;
+        let var = a.iter().map(|&x| (x as f64 - mean).powi(2)).sum::<f64>() / n;
+        assert!((mean - 0.5).abs() < 0.005, "mean {mean}");
+        assert!((var.sqrt() - 0.3).abs() < 0.005, "std {}", var.sqrt());
+        assert!(run(0.0, 1).iter().all(|&x| x == 0.5), "σ 0 is the mean");
+    }
 
     /// Variance and lag-1 autocorrelation of one env's noise over `steps` steps.
     fn moments(rho: f64, steps: usize) -> (f64, f64) {
