@@ -110,7 +110,7 @@ pub struct EvalArgs {
     settings: Vec<String>,
     /// Act with N(0, σ²) added to every action, as PPO's training rollouts do (0: the mean
     /// actions, the study's protocol).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     action_noise: f32,
     #[arg(long)]
     json: bool,

@@ -192,6 +192,22 @@ fn train_with_rank_writes_the_best_snapshot_and_its_table() {
     );
     let r: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
     assert_eq!(r["style"]["clip"], "walk_forward", "{out}");
+    // With the training rollouts' noise on the mean actions: the policy says so, and a
+    // negative σ is a clear error.
+    let noisy = |sigma: &str| {
+        Command::new(env!("CARGO_BIN_EXE_drdp"))
+            .args(["expert", "eval", "--checkpoint", "run/best", "--envs", "1"])
+            .args(["--threads", "1", "--json", "--action-noise", sigma])
+            .current_dir(&d)
+            .output()
+            .unwrap()
+    };
+    let out = noisy("0.2");
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(r["policy"].as_str().unwrap().ends_with("+noise0.2"), "{r}");
+    let bad = noisy("-1");
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--action-noise must be ≥ 0"));
     // The curriculum's second stage ran on terrain: the metrics say so.
     let m = std::fs::read_to_string(d.join("run/metrics.jsonl")).unwrap();
     let stages: Vec<u64> = m
