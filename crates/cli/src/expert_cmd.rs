@@ -290,6 +290,15 @@ pub(crate) fn command_config(target: Target, command: [f64; 3]) -> Result<drdp_s
     Ok(cfg)
 }
 
+/// `--action-noise` of `expert eval` and `expert features`: a finite σ ≥ 0.
+fn check_action_noise(sigma: f32) -> Result<()> {
+    anyhow::ensure!(
+        sigma >= 0.0 && sigma.is_finite(),
+        "--action-noise must be ≥ 0"
+    );
+    Ok(())
+}
+
 fn eval(a: EvalArgs) -> Result<()> {
     let target = Target::parse(&a.target)?;
     let mut policy = ExpertPolicy::load(&a.checkpoint)
@@ -311,10 +320,7 @@ fn eval(a: EvalArgs) -> Result<()> {
             Some(c)
         }
     };
-    anyhow::ensure!(
-        a.action_noise >= 0.0 && a.action_noise.is_finite(),
-        "--action-noise must be ≥ 0"
-    );
+    check_action_noise(a.action_noise)?;
     let result = match a.action_noise {
         0.0 => a.episodes.evaluate(&mut policy, target, cfg, true)?,
         sigma => {
@@ -366,10 +372,7 @@ fn features(a: FeaturesArgs) -> Result<()> {
     };
     let steps = (a.seconds / env.control.policy_dt_s()).round() as usize;
     let e = &a.episodes;
-    anyhow::ensure!(
-        a.action_noise >= 0.0 && a.action_noise.is_finite(),
-        "--action-noise must be ≥ 0"
-    );
+    check_action_noise(a.action_noise)?;
     anyhow::ensure!(
         (0.0..1.0).contains(&a.noise_correlation),
         "--noise-correlation must lie in [0, 1)"

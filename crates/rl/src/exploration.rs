@@ -73,7 +73,6 @@ pub struct NoisyPolicy<P> {
     inner: P,
     sigma: f32,
     rng: rand_chacha::ChaCha8Rng,
-    noise: Option<ExplorationNoise>,
 }
 
 impl<P: drdp_sim::BatchPolicy> NoisyPolicy<P> {
@@ -83,7 +82,6 @@ impl<P: drdp_sim::BatchPolicy> NoisyPolicy<P> {
             inner,
             sigma,
             rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x4E01_5E00),
-            noise: None,
         }
     }
 }
@@ -91,15 +89,9 @@ impl<P: drdp_sim::BatchPolicy> NoisyPolicy<P> {
 impl<P: drdp_sim::BatchPolicy> drdp_sim::BatchPolicy for NoisyPolicy<P> {
     fn act(&mut self, obs: &[f32], privileged: &[f32], actions: &mut [f32]) {
         self.inner.act(obs, privileged, actions);
-        let dim = drdp_sim::ACTION_DIM;
-        let envs = actions.len() / dim;
-        let noise = self
-            .noise
-            .get_or_insert_with(|| ExplorationNoise::new(envs, dim, 0.0));
-        // White noise: a batch of fewer rows than the first (an evaluation that stopped
-        // stepping finished episodes) takes the first draws of a full batch.
-        let z = noise.next(&mut self.rng);
-        for (a, z) in actions.iter_mut().zip(z) {
+        // White noise: the draws `ExplorationNoise` makes at ρ = 0, in the same order.
+        for a in actions.iter_mut() {
+            let z: f32 = StandardNormal.sample(&mut self.rng);
             *a += self.sigma * z;
         }
     }

@@ -747,11 +747,7 @@ fn tracking_terms_follow_with(
     // terms and the instantaneous ones (the filter must make a difference).
     let (mut err, mut gap, mut lin_gap) = (0.0f64, 0.0f64, 0.0f64);
     for step in 0..60 {
-        // A jittery action: the pelvis shakes, as under exploration noise.
-        let a: Vec<f32> = (0..ACTION_DIM)
-            .map(|_| rng.random_range(-0.3..0.3))
-            .collect();
-        let r = env.step(&a);
+        let r = env.step(&jittery_action(&mut rng));
         assert!(
             !r.terminated,
             "fell at step {step}, pelvis {}",
@@ -840,12 +836,16 @@ fn yaw_terms_under_jitter(cfg: SimConfig) -> f64 {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let mut sum = 0.0;
     for _ in 0..40 {
-        let a: Vec<f32> = (0..ACTION_DIM)
-            .map(|_| rng.random_range(-0.3..0.3))
-            .collect();
-        sum += env.step(&a).terms.tracking_ang_vel as f64;
+        sum += env.step(&jittery_action(&mut rng)).terms.tracking_ang_vel as f64;
     }
     sum / 40.0
+}
+
+/// A jittery action: the pelvis shakes, as under exploration noise.
+fn jittery_action(rng: &mut ChaCha8Rng) -> Vec<f32> {
+    (0..ACTION_DIM)
+        .map(|_| rng.random_range(-0.3..0.3))
+        .collect()
 }
 
 /// A reference-state source that starts every episode in the default pose but says it is in
