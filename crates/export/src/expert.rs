@@ -3,6 +3,8 @@
 //! expert acts with (`drdp_rl::policy::ExpertPolicy`). An actor trained on an observation
 //! history (`ppo.obs_history` = k > 1) takes `[batch, k, 63]`, oldest frame first; the
 //! caller keeps the history (at an episode start, the first observation repeated k times).
+//! An actor trained with a gait clock takes a second input, `gait_clock` = (sin 2πφ, cos 2πφ)
+//! with φ = (steps since the episode began · dt / period) mod 1 (period in the sidecar).
 use crate::onnx::{Attr, Dim, Elem, Graph};
 use crate::params::Params;
 use crate::ExportError;
@@ -12,6 +14,8 @@ use tract_onnx::pb::ModelProto;
 
 pub const INPUT: &str = "observation";
 pub const OUTPUT: &str = "action";
+/// The second input of an actor trained with a gait clock.
+pub const CLOCK_INPUT: &str = "gait_clock";
 
 /// The normalizer's ε, as in `drdp_rl::normalizer::Normalizer::apply`.
 pub const NORMALIZER_EPS: f64 = 1e-2;
@@ -57,6 +61,15 @@ pub fn graph(params: &Params, meta: &PolicyMeta) -> Result<ModelProto, ExportErr
     let mut x = g.op("Clip", &[&x, &lo, &hi], vec![]);
     if meta.obs_history > 1 {
         x = g.op("Flatten", &[&x], vec![("axis", Attr::Int(1))]);
+    }
+    if meta.gait_clock.is_some() {
+        let clock = g.input(
+            CLOCK_INPUT,
+            Elem::F32,
+            &[Dim::Batch, Dim::Fixed(meta.clock_dim() as i64)],
+            "(sin 2πφ, cos 2πφ) of the gait phase φ = (steps since the episode began · dt / period) mod 1",
+        );
+        x = g.op("Concat", &[&x, &clock], vec![("axis", Attr::Int(1))]);
     }
     // `actor.{0,2,4,…}` are the Linear layers of the PyTorch-numbered Sequential.
     let mut fan_in = meta.actor_input_dim() as i64;

@@ -63,6 +63,15 @@ pub fn expert(dir: &Path, batch: usize, seed: i64) -> Result<Sample, ExportError
         drdp_rl::policy::ExpertPolicy::load(dir).map_err(|e| ExportError::msg(e.to_string()))?;
     let frames = policy.meta.obs_history;
     let obs = drdp_nn::rng::seeded(seed, || randn(&[batch, frames * OBS_DIM], 2.0));
+    let clock_dim = policy.meta.clock_dim();
+    // Any point of the unit circle is a phase.
+    let clock: Vec<f32> = (0..batch)
+        .flat_map(|b| {
+            let a = b as f64 * 2.399963; // the golden angle: distinct, spread phases
+            [a.sin() as f32, a.cos() as f32]
+        })
+        .take(batch * clock_dim)
+        .collect();
     let mut act = vec![0.0f32; batch * ACTION_DIM];
     let mut shape = vec![batch];
     shape.extend(
@@ -72,9 +81,18 @@ pub fn expert(dir: &Path, batch: usize, seed: i64) -> Result<Sample, ExportError
     );
     // On stacked rows, so a history's frames are distinct (a fresh `act` would repeat one
     // observation k times); with one frame this is `act`.
-    policy.act_stacked(&obs, &mut act);
+    let rows = drdp_rl::history::append_clock(obs.clone(), frames * OBS_DIM, &clock);
+    policy.act_stacked(&rows, &mut act);
+    let mut inputs = vec![Named::f32(crate::expert::INPUT, &shape, obs)];
+    if clock_dim > 0 {
+        inputs.push(Named::f32(
+            crate::expert::CLOCK_INPUT,
+            &[batch, clock_dim],
+            clock,
+        ));
+    }
     Ok(Sample {
-        inputs: vec![Named::f32(crate::expert::INPUT, &shape, obs)],
+        inputs,
         outputs: vec![Named::f32(crate::expert::OUTPUT, &[batch, ACTION_DIM], act)],
     })
 }

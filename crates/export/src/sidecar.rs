@@ -183,11 +183,19 @@ pub fn expert(meta: &PolicyMeta, env: &SimConfig, out: &Path) -> Sidecar {
         graph: file_name(out),
         kind: "expert-actor",
         opset: crate::onnx::OPSET,
-        inputs: vec![io(
+        inputs: std::iter::once(io(
             crate::expert::INPUT,
             "float32",
             &crate::expert::input_shape(meta),
-        )],
+        ))
+        .chain(meta.gait_clock.map(|_| {
+            io(
+                crate::expert::CLOCK_INPUT,
+                "float32",
+                &[meta.clock_dim() as i64],
+            )
+        }))
+        .collect(),
         outputs: vec![io(crate::expert::OUTPUT, "float32", &[ACTION_DIM as i64])],
         observation: observation(),
         action: action(env),
@@ -201,7 +209,7 @@ pub fn expert(meta: &PolicyMeta, env: &SimConfig, out: &Path) -> Sidecar {
         }),
         diffusion: None,
         usage: format!(
-            "every {:.0} ms: build the raw observation (layout), {}run the graph, send the \
+            "every {:.0} ms: build the raw observation (layout), {}{}run the graph, send the \
              action through the action law to the PD loop",
             env.control.policy_dt_s() * 1e3,
             match meta.obs_history {
@@ -210,6 +218,14 @@ pub fn expert(meta: &PolicyMeta, env: &SimConfig, out: &Path) -> Sidecar {
                     "stack it after the {} before it (oldest first; at an episode start, the \
                      first observation repeated {k} times), ",
                     k - 1
+                ),
+            },
+            match meta.gait_clock {
+                None => String::new(),
+                Some(c) => format!(
+                    "feed gait_clock = (sin 2πφ, cos 2πφ) with φ = (k · {} / {}) mod 1 after k \
+                     steps of the episode (0 at its first), ",
+                    c.dt_s, c.period_s
                 ),
             }
         ),

@@ -193,25 +193,47 @@ fn a_checkpoint_that_does_not_fit_its_config_is_refused_with_the_tensor_named() 
 /// stacked rows.
 #[test]
 fn an_actor_on_an_observation_history_matches_drdp_in_tract() {
+    let side = small_actor_matches_in_tract("history", 3, None);
+    assert_eq!(side["inputs"].as_array().unwrap().len(), 1);
+}
+
+/// An actor with a gait clock takes it as a second input, `[batch, 2]`, after its (here
+/// stacked) observations; the sidecar names the period.
+#[test]
+fn an_actor_with_a_gait_clock_matches_drdp_in_tract() {
+    let clock = drdp_sim::GaitClock {
+        period_s: 0.8,
+        dt_s: 0.02,
+    };
+    for frames in [1, 2] {
+        let side = small_actor_matches_in_tract(&format!("clock{frames}"), frames, Some(clock));
+        assert_eq!(side["inputs"][1]["name"], "gait_clock");
+        assert_eq!(side["inputs"][1]["shape"], serde_json::json!(["batch", 2]));
+        let usage = side["usage"].as_str().unwrap();
+        assert!(
+            usage.contains("gait_clock") && usage.contains("0.8"),
+            "{usage}"
+        );
+    }
+}
+
+/// Exports a small random actor taking `frames` observations (and `clock`), checks tract's
+/// actions against the loaded policy's at batch 1 and 8, and returns the sidecar.
+fn small_actor_matches_in_tract(
+    name: &str,
+    frames: usize,
+    clock: Option<drdp_sim::GaitClock>,
+) -> serde_json::Value {
     use drdp_rl::checkpoint::NormalizerState;
     use drdp_rl::policy::{ExpertPolicy, PolicyMeta};
-    let dir = tmp("history-policy");
-    let frames = 3;
+    let dir = tmp(&format!("{name}-policy"));
     let hidden = vec![32, 16];
     let vs = nn::VarStore::new(Device::Cpu);
     tch::manual_seed(5);
-    let _actor = drdp_rl::networks::mlp(
-        vs.root() / "actor",
-        (frames * OBS_DIM) as i64,
-        &hidden,
-        ACTION_DIM as i64,
-        drdp_rl::networks::Activation::Elu,
-    );
-    let tensors: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
     let meta = PolicyMeta {
         obs_dim: OBS_DIM,
         act_dim: ACTION_DIM,
-        hidden,
+        hidden: hidden.clone(),
         obs_normalizer: NormalizerState {
             mean: (0..OBS_DIM).map(|i| (i % 5) as f64 * 0.1 - 0.2).collect(),
             var: (0..OBS_DIM).map(|i| 0.5 + (i % 7) as f64 * 0.2).collect(),
@@ -221,20 +243,31 @@ fn an_actor_on_an_observation_history_matches_drdp_in_tract() {
         iteration: 1,
         env_steps: 1,
         obs_history: frames,
+        gait_clock: clock,
     };
+    let _actor = drdp_rl::networks::mlp(
+        vs.root() / "actor",
+        meta.actor_input_dim() as i64,
+        &hidden,
+        ACTION_DIM as i64,
+        drdp_rl::networks::Activation::Elu,
+    );
+    let tensors: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
     ExpertPolicy::export(&dir, tensors, &meta, &drdp_sim::SimConfig::default()).unwrap();
-    let out = tmp("history").join("actor.onnx");
+    let out = tmp(name).join("actor.onnx");
     let w = drdp_export::export_expert(&dir, &out).unwrap();
     let side: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&w.sidecar).unwrap()).unwrap();
-    assert_eq!(
-        side["inputs"][0]["shape"],
+    let shape = if frames == 1 {
+        serde_json::json!(["batch", OBS_DIM])
+    } else {
         serde_json::json!(["batch", frames, OBS_DIM])
-    );
+    };
+    assert_eq!(side["inputs"][0]["shape"], shape);
     for b in [1usize, 8] {
         let s = drdp_export::reference::expert(&dir, b, 11).unwrap();
-        assert_eq!(s.inputs[0].shape, vec![b, frames, OBS_DIM]);
         let err = tract_error(&out, &s);
-        assert!(err < 1e-4, "batch {b}: max |Δ| = {err}");
+        assert!(err < 1e-4, "{name} batch {b}: max |Δ| = {err}");
     }
+    side
 }

@@ -553,7 +553,13 @@ impl ExpertConfig {
                     &format!("env.{k} cannot change during a run; set it in [env]"),
                 );
             }
-            self.env_at(c.from_iteration)?;
+            let stage = self.env_at(c.from_iteration)?;
+            if stage.gait_clock() != self.env.gait_clock() {
+                return bad(
+                    "curriculum.env.rewards.gait_clock_period_s",
+                    "the gait clock is part of the actor's input and cannot change during a run; set it in [env.rewards]",
+                );
+            }
         }
         let k = &self.rank;
         if k.enabled {

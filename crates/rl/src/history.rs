@@ -37,6 +37,22 @@ pub(crate) fn is_one_frame(frames: &usize) -> bool {
     *frames == 1
 }
 
+/// Input rows with each env's gait-clock values (`clock`, `[envs][CLOCK_DIM]`) after its
+/// `width`-wide row of observations: how an actor or critic trained with a clock sees it.
+/// Without a clock (`clock` empty) the rows themselves.
+pub fn append_clock(rows: Vec<f32>, width: usize, clock: &[f32]) -> Vec<f32> {
+    if clock.is_empty() {
+        return rows;
+    }
+    let k = drdp_sim::gait_clock::CLOCK_DIM;
+    let mut out = Vec::with_capacity(rows.len() + clock.len());
+    for (r, c) in rows.chunks(width).zip(clock.chunks(k)) {
+        out.extend_from_slice(r);
+        out.extend_from_slice(c);
+    }
+    out
+}
+
 #[derive(Debug, Clone)]
 pub struct ObsHistory {
     frames: usize,
@@ -124,6 +140,14 @@ mod tests {
         h.push(&[5.0, 5.5, 50.0, 50.5]);
         assert_eq!(&h.stacked()[..6], &[3.0, 3.5, 4.0, 4.5, 5.0, 5.5]);
         assert_eq!(&h.stacked()[6..], &[50.0, 50.5, 50.0, 50.5, 50.0, 50.5]);
+    }
+
+    #[test]
+    fn the_clock_follows_each_row() {
+        let rows = vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let got = append_clock(rows.clone(), 3, &[0.5, -0.5, 0.25, 0.75]);
+        assert_eq!(got, [1.0, 2.0, 3.0, 0.5, -0.5, 4.0, 5.0, 6.0, 0.25, 0.75]);
+        assert_eq!(append_clock(rows.clone(), 3, &[]), rows);
     }
 
     #[test]

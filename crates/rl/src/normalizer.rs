@@ -61,6 +61,17 @@ impl Normalizer {
         self.var.iter_mut().for_each(|v| *v = v.max(floor));
     }
 
+    /// Normalizes the first `lead` values (whole observations) of each `width`-wide row in
+    /// place and leaves the rest (the gait clock after an actor's stacked frames).
+    pub fn apply_leading(&self, rows: &mut [f32], width: usize, lead: usize) {
+        if lead == width {
+            return self.apply(rows);
+        }
+        for r in rows.chunks_mut(width) {
+            self.apply(&mut r[..lead]);
+        }
+    }
+
     /// Normalizes `rows` in place.
     pub fn apply(&self, rows: &mut [f32]) {
         let d = self.dim();

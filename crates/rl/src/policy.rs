@@ -1,7 +1,9 @@
 //! The trained actor as a `BatchPolicy`: normalizes observations with the saved statistics
 //! and returns the deterministic mean action (the expert "acts deterministically"). An actor
 //! trained on an observation history (`ppo.obs_history` > 1) keeps one per env here, reset
-//! by `reset_env` at each episode start, as in training.
+//! by `reset_env` at each episode start, as in training; an actor trained with a gait clock
+//! (`env.rewards.gait_clock_period_s`) counts each env's steps since its episode start here
+//! and sees the clock after its observations.
 use crate::checkpoint::{
     err, read_json, write_json, write_tensors, CheckpointError, NormalizerState,
 };
@@ -29,12 +31,26 @@ pub struct PolicyMeta {
         skip_serializing_if = "crate::history::is_one_frame"
     )]
     pub obs_history: usize,
+    /// The gait clock the actor takes after its observations (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gait_clock: Option<drdp_sim::GaitClock>,
 }
 
 impl PolicyMeta {
-    /// Width of the actor's input row.
+    /// Width of the actor's input row: the stacked observations, then the clock.
     pub fn actor_input_dim(&self) -> usize {
+        self.obs_input_dim() + self.clock_dim()
+    }
+
+    /// The stacked observations' part of the input row.
+    pub fn obs_input_dim(&self) -> usize {
         self.obs_history * self.obs_dim
+    }
+
+    /// The clock's part of the input row (0 without a clock).
+    pub fn clock_dim(&self) -> usize {
+        self.gait_clock
+            .map_or(0, |_| drdp_sim::gait_clock::CLOCK_DIM)
     }
 }
 
@@ -72,6 +88,8 @@ pub struct ExpertPolicy {
     pub env: Option<SimConfig>,
     /// Per env, the frames the actor sees (sized by the first `act`).
     history: Option<ObsHistory>,
+    /// Per env, the control steps since its episode began (the gait clock's time).
+    steps: Vec<u32>,
     buf: Vec<f32>,
 }
 
@@ -114,17 +132,20 @@ impl ExpertPolicy {
             meta,
             env,
             history: None,
+            steps: Vec::new(),
             buf: Vec::new(),
         })
     }
 
     /// Mean actions for raw actor inputs: rows of `meta.obs_history` observations, oldest
-    /// first (what `act` builds from its history; the ONNX graph's input).
+    /// first, then the gait clock when the actor has one (what `act` builds from its history
+    /// and step counts; the ONNX graph's input).
     pub fn act_stacked(&mut self, stacked: &[f32], actions: &mut [f32]) {
         let width = self.meta.actor_input_dim();
         self.buf.clear();
         self.buf.extend_from_slice(stacked);
-        self.norm.apply(&mut self.buf);
+        self.norm
+            .apply_leading(&mut self.buf, width, self.meta.obs_input_dim());
         let b = stacked.len() / width;
         let out = tch::no_grad(|| {
             self.actor
@@ -141,22 +162,37 @@ impl ExpertPolicy {
 
 impl BatchPolicy for ExpertPolicy {
     fn act(&mut self, obs: &[f32], _privileged: &[f32], actions: &mut [f32]) {
-        if self.meta.obs_history == 1 {
-            return self.act_stacked(obs, actions);
+        let b = obs.len() / OBS_DIM;
+        if self.steps.len() != b {
+            // Another batch size starts every env afresh.
+            self.steps = vec![0; b];
         }
-        let (b, frames) = (obs.len() / OBS_DIM, self.meta.obs_history);
+        let clock: Vec<f32> = match self.meta.gait_clock {
+            Some(c) => self.steps.iter().flat_map(|&k| c.features(k)).collect(),
+            None => Vec::new(),
+        };
+        self.steps.iter_mut().for_each(|k| *k += 1);
+        if self.meta.obs_history == 1 {
+            let rows = crate::history::append_clock(obs.to_vec(), OBS_DIM, &clock);
+            return self.act_stacked(&rows, actions);
+        }
+        let frames = self.meta.obs_history;
         let mut h = self
             .history
             .take()
-            .filter(|h| h.envs() == b) // another batch size starts every env afresh
+            .filter(|h| h.envs() == b)
             .unwrap_or_else(|| ObsHistory::new(b, frames, OBS_DIM));
         h.push(obs);
-        self.act_stacked(h.stacked(), actions);
+        let rows = crate::history::append_clock(h.stacked().to_vec(), h.width(), &clock);
+        self.act_stacked(&rows, actions);
         self.history = Some(h);
     }
     fn reset_env(&mut self, env: usize) {
         if let Some(h) = self.history.as_mut().filter(|h| env < h.envs()) {
             h.reset(env);
+        }
+        if let Some(k) = self.steps.get_mut(env) {
+            *k = 0;
         }
     }
     fn name(&self) -> String {

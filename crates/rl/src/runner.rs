@@ -11,6 +11,7 @@ use crate::checkpoint::{
 };
 use crate::config::AmpNormalizer;
 use crate::config::{AmpConfig, ExpertConfig};
+use crate::history::append_clock;
 use crate::learner::{Learner, UpdateStats};
 use crate::normalizer::Normalizer;
 use crate::policy::{ExpertPolicy, PolicyMeta};
@@ -121,6 +122,9 @@ pub struct Runner {
     recent: VecDeque<(f64, u32)>,
     /// Each env's recent observations, raw; the actor sees them stacked (`ppo.obs_history`).
     history: crate::history::ObsHistory,
+    /// The gait clock the actor and critic see after their observations
+    /// (`env.rewards.gait_clock_period_s`; the same in every curriculum stage).
+    clock: Option<drdp_sim::GaitClock>,
     /// The observation's mirror map when the symmetry loss is on.
     obs_mirror: Option<drdp_sim::mirror::SignedPermutation>,
     /// The H1 model folder, to rebuild the envs when a curriculum stage begins.
@@ -229,15 +233,11 @@ impl Runner {
             .enabled
             .then_some((&cfg.amp, cfg.amp.disc_input().width()));
         let frames = cfg.ppo.obs_history;
-        let actor_dim = frames * OBS_DIM;
-        let mut learner = Learner::new(
-            actor_dim,
-            PRIVILEGED_DIM,
-            ACTION_DIM,
-            &cfg.ppo,
-            amp,
-            cfg.seed,
-        );
+        let clock = cfg.env.gait_clock();
+        let clock_dim = clock.map_or(0, |_| drdp_sim::gait_clock::CLOCK_DIM);
+        let actor_dim = frames * OBS_DIM + clock_dim;
+        let critic_dim = PRIVILEGED_DIM + clock_dim;
+        let mut learner = Learner::new(actor_dim, critic_dim, ACTION_DIM, &cfg.ppo, amp, cfg.seed);
         let obs_mirror =
             (cfg.ppo.symmetry_coef > 0.0 || cfg.ppo.symmetry_augmentation).then(|| {
                 let a = drdp_sim::mirror::action();
@@ -252,7 +252,7 @@ impl Runner {
                 cfg.ppo.steps_per_env,
                 n,
                 actor_dim,
-                PRIVILEGED_DIM,
+                critic_dim,
                 ACTION_DIM,
             ),
             replay: cfg
@@ -288,6 +288,7 @@ impl Runner {
             ep_len: vec![0; n],
             recent: VecDeque::new(),
             history: crate::history::ObsHistory::new(n, frames, OBS_DIM),
+            clock,
             obs_mirror,
             assets: assets.to_path_buf(),
             cfg,
@@ -494,14 +495,29 @@ impl Runner {
             // with them.
             self.obs_norm.update(&self.venv.obs);
             self.history.push(&self.venv.obs);
-            let obs = Self::normalized(&mut self.obs_norm, self.history.stacked(), false);
-            let cobs = Self::normalized(&mut self.critic_norm, &self.venv.privileged, true);
+            let clock = self.clock_features();
+            let stacked = self.history.stacked();
+            let obs = append_clock(
+                Self::normalized(&mut self.obs_norm, stacked, false),
+                self.history.width(),
+                &clock,
+            );
+            let cobs = append_clock(
+                Self::normalized(&mut self.critic_norm, &self.venv.privileged, true),
+                PRIVILEGED_DIM,
+                &clock,
+            );
             let noise = self.noise.next(&mut self.rng);
             let t = Instant::now();
             let out = self.learner.act(&obs, &cobs, noise);
             if let Some(m) = &self.obs_mirror {
                 let mut mirrored = m.apply(self.history.stacked());
                 self.obs_norm.apply(&mut mirrored);
+                let clock: Vec<f32> = clock
+                    .chunks(drdp_sim::gait_clock::CLOCK_DIM)
+                    .flat_map(drdp_sim::gait_clock::mirrored)
+                    .collect();
+                let mirrored = append_clock(mirrored, self.history.width(), &clock);
                 self.storage.record_mirrored_obs(&mirrored);
             }
             sums.split.policy_s += t.elapsed().as_secs_f64();
@@ -560,10 +576,27 @@ impl Runner {
         }
         let mut last = self.venv.privileged.clone();
         self.critic_norm.apply(&mut last);
+        let last = append_clock(last, PRIVILEGED_DIM, &self.clock_features());
         let last_values = self.learner.values(&last);
         self.storage
             .compute_returns(&last_values, mix.gamma, self.cfg.ppo.lambda as f32);
         sums
+    }
+
+    /// Every env's gait-clock features for its current state, `[envs][CLOCK_DIM]` (empty
+    /// without a clock).
+    fn clock_features(&self) -> Vec<f32> {
+        if self.clock.is_none() {
+            return Vec::new();
+        }
+        (0..self.venv.num_envs())
+            .flat_map(|e| {
+                self.venv
+                    .env(e)
+                    .gait_clock_features()
+                    .expect("every stage's env has the run's clock")
+            })
+            .collect()
     }
 
     /// The style reward of every env's last transition (0 without AMP): completes the (s, s′)
@@ -650,6 +683,15 @@ impl Runner {
             );
         }
         self.critic_norm.apply(&mut tp);
+        // A time-out's terminal state is the episode's last step.
+        let clock: Vec<f32> = match self.clock {
+            Some(c) => {
+                let last = self.venv.env(0).shared().cfg.episode_steps();
+                timeouts.iter().flat_map(|_| c.features(last)).collect()
+            }
+            None => Vec::new(),
+        };
+        let tp = append_clock(tp, PRIVILEGED_DIM, &clock);
         let v = self.learner.values(&tp);
         for (k, &e) in timeouts.iter().enumerate() {
             rewards[e] = mix.bootstrapped(rewards[e], v[k]);
@@ -829,16 +871,20 @@ impl Runner {
             iteration: self.iteration,
             env_steps: self.env_steps,
             obs_history: self.cfg.ppo.obs_history,
+            gait_clock: self.clock,
         };
         ExpertPolicy::export(dir, actor, &meta, &self.venv.env(0).shared().cfg)?;
         Ok(())
     }
 
     /// Mean actions of the current actor for raw actor inputs: rows of `ppo.obs_history`
-    /// stacked observations, oldest first (tests compare against a loaded policy).
+    /// stacked observations, oldest first, then the gait clock when there is one (tests
+    /// compare against a loaded policy).
     pub fn mean_actions(&self, raw_obs: &[f32]) -> Vec<f32> {
         let mut o = raw_obs.to_vec();
-        self.obs_norm.apply(&mut o);
+        let lead = self.cfg.ppo.obs_history * OBS_DIM;
+        let clock_dim = self.clock.map_or(0, |_| drdp_sim::gait_clock::CLOCK_DIM);
+        self.obs_norm.apply_leading(&mut o, lead + clock_dim, lead);
         self.learner.mean_actions(&o)
     }
 }

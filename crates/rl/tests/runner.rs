@@ -389,6 +389,16 @@ fn a_bad_curriculum_is_a_clear_error() {
         c.rank.commands = vec![[0.0, f64::NAN, 0.0]];
     });
     assert!(e.contains("rank.commands"), "{e}");
+    let e = err(&|c| {
+        c.curriculum[0].env.insert(
+            "rewards".into(),
+            toml::Value::Table(toml::from_str("gait_clock_period_s = 0.8").unwrap()),
+        );
+    });
+    assert!(
+        e.contains("gait_clock_period_s") && e.contains("cannot change"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -638,6 +648,47 @@ fn history_actor_resumes_exactly_and_acts_on_its_stacked_frames() {
         r.mean_actions(&stack([4, 4, 4])),
         r.mean_actions(&stack([2, 3, 4])),
         "the actor ignores its past frames"
+    );
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
+}
+
+/// An actor with a gait clock (and the symmetry augmentation, which mirrors the clock too):
+/// the run resumes exactly, pays the feet for following the clock, and the exported policy,
+/// fed one observation per step, acts like the trained actor on the observation followed by
+/// the clock of its step in the episode — from 0 again after `reset_env`.
+#[test]
+fn clock_actor_resumes_exactly_and_sees_the_clock_of_its_step() {
+    let mut cfg = tiny();
+    cfg.env.rewards.gait_clock_period_s = Some(0.8);
+    cfg.env.rewards.gait_contact = 0.3;
+    cfg.ppo.symmetry_augmentation = true;
+    let (a, b, r) = straight_and_resumed(&cfg, "clock");
+    let paid: f64 = metrics(&a)
+        .iter()
+        .flat_map(|m| m["reward_terms"].as_array().unwrap().clone())
+        .filter(|t| t[0] == "gait_contact")
+        .map(|t| t[1].as_f64().unwrap())
+        .sum();
+    assert!(paid > 0.0, "the feet earned nothing for the clock");
+
+    let mut p = ExpertPolicy::load(&b).unwrap();
+    let clock = p.meta.gait_clock.expect("the policy keeps its clock");
+    assert_eq!(clock.period_s, 0.8);
+    let obs: Vec<f32> = (0..OBS_DIM).map(|i| (i % 9) as f32 / 4.0 - 1.0).collect();
+    let row = |step: u32| -> Vec<f32> { obs.iter().copied().chain(clock.features(step)).collect() };
+    let mut got = vec![0.0f32; drdp_sim::ACTION_DIM];
+    for step in 0..3 {
+        p.act(&obs, &[], &mut got);
+        assert_eq!(got, r.mean_actions(&row(step)), "step {step}");
+    }
+    p.reset_env(0);
+    p.act(&obs, &[], &mut got);
+    assert_eq!(got, r.mean_actions(&row(0)), "after reset_env");
+    assert_ne!(
+        r.mean_actions(&row(0)),
+        r.mean_actions(&row(10)),
+        "the actor ignores its clock"
     );
     std::fs::remove_dir_all(&a).ok();
     std::fs::remove_dir_all(&b).ok();

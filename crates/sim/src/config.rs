@@ -214,6 +214,17 @@ impl SimConfig {
         (self.episode.length_s / self.control.policy_dt_s()).round() as u32
     }
 
+    /// The gait clock the actor sees and the feet follow, when `rewards.gait_clock_period_s`
+    /// is set.
+    pub fn gait_clock(&self) -> Option<crate::GaitClock> {
+        self.rewards
+            .gait_clock_period_s
+            .map(|period_s| crate::GaitClock {
+                period_s,
+                dt_s: self.control.policy_dt_s(),
+            })
+    }
+
     pub fn validate(&self) -> Result<()> {
         self.control.validate()?;
         self.physics.validate()?;
@@ -691,6 +702,25 @@ pub struct RewardConfig {
     /// 0.25, 18 % at 0.1): what turning gains on the yaw term it loses on the linear one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub yaw_tracking_sigma: Option<f64>,
+    /// Weight of unitree_rl_gym's contact-schedule term (`rewards::gait_contact`, 0–2 per
+    /// step; its H1 task: 0.18); needs `gait_clock_period_s`. Default 0, not written.
+    #[serde(skip_serializing_if = "is_default")]
+    pub gait_contact: f64,
+    /// The gait clock's period (s), when set (`drdp_sim::gait_clock`; unitree_rl_gym: 0.8):
+    /// the expert trainer appends the clock to the actor's input and `gait_contact` pays the
+    /// feet for following it. Unset (the default, not written): no clock.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gait_clock_period_s: Option<f64>,
+    /// The part of each leg's cycle it should stand (unitree_rl_gym: 0.55; both feet stand
+    /// for 2 · (fraction − 0.5) of the cycle).
+    #[serde(skip_serializing_if = "is_default_stance")]
+    pub gait_stance_fraction: f64,
+}
+
+const UNITREE_STANCE_FRACTION: f64 = 0.55;
+
+fn is_default_stance(x: &f64) -> bool {
+    *x == UNITREE_STANCE_FRACTION
 }
 
 const LEGGED_GYM_TRACKING_SIGMA: f64 = 0.25;
@@ -719,6 +749,9 @@ impl Default for RewardConfig {
             tracking_kernel: TrackingKernel::Exponential,
             tracking_sigma: LEGGED_GYM_TRACKING_SIGMA,
             yaw_tracking_sigma: None,
+            gait_contact: 0.0,
+            gait_clock_period_s: None,
+            gait_stance_fraction: UNITREE_STANCE_FRACTION,
         }
     }
 }
@@ -731,6 +764,20 @@ impl RewardConfig {
         }
         if let Some(sigma) = self.yaw_tracking_sigma {
             positive("rewards.yaw_tracking_sigma", sigma)?;
+        }
+        if let Some(period) = self.gait_clock_period_s {
+            positive("rewards.gait_clock_period_s", period)?;
+        } else if self.gait_contact != 0.0 {
+            return Err(config_err(
+                "rewards.gait_contact",
+                "pays the feet for following the gait clock; set rewards.gait_clock_period_s (e.g. 0.8) or the weight to 0",
+            ));
+        }
+        if !(self.gait_stance_fraction > 0.0 && self.gait_stance_fraction < 1.0) {
+            return Err(config_err(
+                "rewards.gait_stance_fraction",
+                format!("must lie in (0, 1), got {}", self.gait_stance_fraction),
+            ));
         }
         positive("rewards.tracking_sigma", self.tracking_sigma)
     }
@@ -1304,6 +1351,24 @@ mod tests {
     }
 
     #[test]
+    fn the_gait_clock_is_written_only_when_on_and_its_weight_needs_it() {
+        let on = check_late_key(
+            &["gait_contact", "gait_clock_period_s", "gait_stance_fraction"],
+            "[rewards]\ngait_contact = 0.3\ngait_clock_period_s = 0.8\ngait_stance_fraction = 0.6\n",
+        );
+        let clock = on.gait_clock().unwrap();
+        assert_eq!((clock.period_s, clock.dt_s), (0.8, 0.02));
+        assert_eq!(SimConfig::default().gait_clock(), None);
+        let e = SimConfig::from_toml_str("[rewards]\ngait_contact = 0.3\n", Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("rewards.gait_contact") && e.contains("gait_clock_period_s"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn unknown_key_is_named() {
         let e = SimConfig::from_toml_str("[control]\nactoin_scale = 0.3\n", Path::new("x.toml"))
             .unwrap_err()
@@ -1355,6 +1420,14 @@ mod tests {
             (
                 "[rewards]\nyaw_tracking_sigma = -0.1\n",
                 "rewards.yaw_tracking_sigma",
+            ),
+            (
+                "[rewards]\ngait_clock_period_s = 0\n",
+                "rewards.gait_clock_period_s",
+            ),
+            (
+                "[rewards]\ngait_stance_fraction = 1.0\n",
+                "rewards.gait_stance_fraction",
             ),
             (
                 "[rewards]\ntracking_kernel = \"laplace\"\n",

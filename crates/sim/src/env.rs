@@ -124,6 +124,10 @@ pub struct H1Env {
     /// ‖a_t − a_{t−1}‖² and the air-time term of the step being evaluated.
     step_action_rate: f64,
     step_air_time: f64,
+    /// The gait-contact term of the step being evaluated (`rewards.gait_contact`).
+    step_gait_contact: f64,
+    /// The gait clock the feet are paid to follow, when the config sets one.
+    gait_clock: Option<crate::GaitClock>,
     /// The base velocities the tracking terms see (vx, vy, ω_z; base frame): low-passed with
     /// `rewards.tracking_filter_s` (ω_z with `rewards.yaw_tracking_filter_s` when set), the
     /// instantaneous ones when it is 0.
@@ -152,6 +156,7 @@ impl H1Env {
         let dt = cfg.control.policy_dt_s();
         let tracking_alpha = tracking_alpha(&cfg.rewards, dt);
         let episode_steps = cfg.episode_steps();
+        let gait_clock = cfg.gait_clock();
         let command_steps = ((cfg.commands.resample_interval_s / dt).round() as u32).max(1);
         let push_steps = ((cfg.randomization.perturbations.interval_s / dt).round() as u32).max(1);
         let nbody = shared.models[0].model.ffi().nbody as usize;
@@ -185,6 +190,8 @@ impl H1Env {
             feet_contact: [true; 2],
             step_action_rate: 0.0,
             step_air_time: 0.0,
+            step_gait_contact: 0.0,
+            gait_clock,
             tracked_velocity: [0.0; 3],
             tracking_alpha,
             step: 0,
@@ -482,8 +489,20 @@ impl H1Env {
             .zip(&self.last_action)
             .map(|(x, y)| ((x - y) as f64).powi(2))
             .sum();
-        if self.shared.cfg.rewards.feet_air_time != 0.0 {
-            let contact = self.feet_touching_ground();
+        let w = &self.shared.cfg.rewards;
+        let contact =
+            (w.feet_air_time != 0.0 || w.gait_contact != 0.0).then(|| self.feet_touching_ground());
+        if let (Some(clock), Some(contact)) = (self.gait_clock, contact) {
+            // The phase of the state the step reached, which the next observation's clock
+            // shows too (unitree_rl_gym's order).
+            self.step_gait_contact = rewards::gait_contact(
+                contact,
+                clock.leg_phases(self.step),
+                w.gait_stance_fraction,
+                self.command,
+            );
+        }
+        if let (true, Some(contact)) = (self.shared.cfg.rewards.feet_air_time != 0.0, contact) {
             let dt = self.shared.cfg.control.policy_dt_s();
             let mut first = [false; 2];
             for f in 0..2 {
@@ -639,6 +658,7 @@ impl H1Env {
             base_orientation: w.base_orientation * (g[0] * g[0] + g[1] * g[1]),
             action_rate: w.action_rate * self.step_action_rate,
             feet_air_time: w.feet_air_time * self.step_air_time,
+            gait_contact: w.gait_contact * self.step_gait_contact,
         };
         let mut out = StepResult {
             reward: terms.total() as f32,
@@ -773,6 +793,10 @@ impl H1Env {
     }
     pub fn step_in_episode(&self) -> u32 {
         self.step
+    }
+    /// The gait clock's features for the current state, when the config has a clock.
+    pub fn gait_clock_features(&self) -> Option<[f32; crate::gait_clock::CLOCK_DIM]> {
+        self.gait_clock.map(|c| c.features(self.step))
     }
     pub fn command(&self) -> [f64; 3] {
         self.command

@@ -2,6 +2,7 @@
 //!
 //! - `config`: every number of the task, TOML presets (`configs/env/`).
 //! - `model`: loading and editing Menagerie's H1 through MjSpec; joint order.
+//! - `gait_clock`: the stepping phase a clock-driven actor sees and its feet are paid to follow.
 //! - `env`: one environment (PD control, observations, rewards, terminations).
 //! - `randomization`: the five families, sampled per episode.
 //! - `terrain`: procedural height fields and height queries.
@@ -12,6 +13,7 @@
 pub mod config;
 pub mod env;
 pub mod error;
+pub mod gait_clock;
 pub mod init_state;
 pub mod math;
 pub mod mirror;
@@ -28,6 +30,7 @@ pub mod view;
 pub use config::{Family, SimConfig};
 pub use env::{EnvShared, H1Env, StepResult, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
 pub use error::{Result, SimError};
+pub use gait_clock::GaitClock;
 pub use model::{default_assets_dir, JOINT_NAMES, NUM_JOINTS};
 pub use obs_layout::{ObsLayout, PrivilegedLayout};
 pub use policy::{BatchPolicy, ZeroPolicy};

@@ -4,8 +4,8 @@
 use serde::{Deserialize, Serialize};
 
 /// One step's reward terms, weighted, by name. The first six are SPEC §3's; `action_rate` and
-/// `feet_air_time` are borrowed from legged_gym (SPEC §3 allows public recipes when the expert
-/// does not learn) and weigh 0 by default. The two tracking terms are the task reward (which
+/// `feet_air_time` are borrowed from legged_gym, `gait_contact` from unitree_rl_gym (SPEC §3
+/// allows public recipes when the expert does not learn), and weigh 0 by default. The two tracking terms are the task reward (which
 /// AMP blends with the style reward); the rest regularize. `T` is f64 while the env computes
 /// them, f32 in the vector env's buffers.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -18,11 +18,12 @@ pub struct RewardTerms<T = f32> {
     pub base_orientation: T,
     pub action_rate: T,
     pub feet_air_time: T,
+    pub gait_contact: T,
 }
 
 /// The names of `RewardTerms`' fields, in the order of `to_array` and of the vector env's
 /// `reward_terms` buffer (and the config's `[env.rewards]` keys).
-pub const REWARD_TERM_NAMES: [&str; 8] = [
+pub const REWARD_TERM_NAMES: [&str; 9] = [
     "tracking_lin_vel",
     "tracking_ang_vel",
     "dof_pos_limits",
@@ -31,6 +32,7 @@ pub const REWARD_TERM_NAMES: [&str; 8] = [
     "base_orientation",
     "action_rate",
     "feet_air_time",
+    "gait_contact",
 ];
 pub const NUM_REWARD_TERMS: usize = REWARD_TERM_NAMES.len();
 
@@ -46,6 +48,7 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
             self.base_orientation,
             self.action_rate,
             self.feet_air_time,
+            self.gait_contact,
         ]
     }
 
@@ -61,6 +64,7 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
             base_orientation: v[5],
             action_rate: v[6],
             feet_air_time: v[7],
+            gait_contact: v[8],
         }
     }
 
@@ -74,6 +78,7 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
             base_orientation: f(self.base_orientation),
             action_rate: f(self.action_rate),
             feet_air_time: f(self.feet_air_time),
+            gait_contact: f(self.gait_contact),
         }
     }
 
@@ -178,6 +183,24 @@ fn air_time_pays(command: [f64; 3], when_turning: bool) -> bool {
     command[0].hypot(command[1]) > 0.1 || (when_turning && command[2].abs() > 0.1)
 }
 
+/// unitree_rl_gym's `contact` term (H1, G1): per foot, 1 when its contact agrees with its
+/// gait-clock phase (stance while the leg's phase < `stance_fraction`), summed over both feet
+/// (0–2); nothing while the command asks to stand (the air-time gate with turning), so a
+/// standing command may stand still.
+pub fn gait_contact(
+    contact: [bool; 2],
+    leg_phases: [f64; 2],
+    stance_fraction: f64,
+    command: [f64; 3],
+) -> f64 {
+    if !air_time_pays(command, true) {
+        return 0.0;
+    }
+    (0..2)
+        .filter(|&f| contact[f] == (leg_phases[f] < stance_fraction))
+        .count() as f64
+}
+
 /// Which rule turns the feet's swing and stance times into the air-time term.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -244,6 +267,24 @@ mod tests {
                 feet_air_time_positive_biped(contact, air, stance, 0.4, command, when_turning);
             assert_eq!(got, want, "{contact:?} {air:?} {stance:?} {command:?}");
         }
+    }
+
+    #[test]
+    fn gait_contact_pays_each_foot_that_follows_its_phase_unless_standing() {
+        let walk = [0.5, 0.0, 0.0];
+        // Left in its stance half, right in its swing half.
+        let phases = [0.2, 0.7];
+        assert_eq!(gait_contact([true, false], phases, 0.55, walk), 2.0);
+        assert_eq!(gait_contact([true, true], phases, 0.55, walk), 1.0);
+        assert_eq!(gait_contact([false, true], phases, 0.55, walk), 0.0);
+        // The stance fraction sets the boundary: at 0.75 the right foot (0.7) is in stance.
+        assert_eq!(gait_contact([true, true], phases, 0.75, walk), 2.0);
+        // A turn in place pays; a standing command does not.
+        assert_eq!(
+            gait_contact([true, false], phases, 0.55, [0.0, 0.0, 0.5]),
+            2.0
+        );
+        assert_eq!(gait_contact([true, false], phases, 0.55, [0.0; 3]), 0.0);
     }
 
     #[test]

@@ -957,3 +957,40 @@ fn positive_biped_air_time_pays_what_the_contacts_say() {
     assert!(err < 1e-6, "term off the hand-kept times by {err}");
     assert!(paid > 0.05 && paid <= 0.3 + 1e-6, "largest payment {paid}");
 }
+
+/// With the gait clock on, every step pays `gait_contact` × the feet whose contact agrees
+/// with their phase at the state reached (left at φ, right half a cycle later), and the
+/// clock the actor would see restarts with each episode.
+#[test]
+fn the_gait_contact_term_pays_the_feet_that_follow_the_clock() {
+    let mut cfg = config(&[]);
+    cfg.rewards.gait_clock_period_s = Some(0.8);
+    cfg.rewards.gait_contact = 0.25;
+    cfg.rewards.gait_stance_fraction = 0.6;
+    cfg.commands.standing_fraction = 0.0;
+    let clock = cfg.gait_clock().unwrap();
+    let mut env = H1Env::new(shared(cfg), 3, 0);
+    assert_eq!(env.gait_clock_features(), Some(clock.features(0)));
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let (mut paid, mut unpaid) = (0, 0);
+    for step in 1..=60 {
+        let r = env.step(&jittery_action(&mut rng));
+        assert!(!r.done(), "ended at step {step}");
+        let want = drdp_sim::rewards::gait_contact(
+            env.feet_touching_ground(),
+            clock.leg_phases(step),
+            0.6,
+            env.command(),
+        );
+        assert_eq!(r.terms.gait_contact, (0.25 * want) as f32, "step {step}");
+        assert_eq!(env.gait_clock_features(), Some(clock.features(step)));
+        if want > 0.0 {
+            paid += 1;
+        } else {
+            unpaid += 1;
+        }
+    }
+    assert!(paid > 0, "no step was paid ({unpaid} unpaid)");
+    env.reset();
+    assert_eq!(env.gait_clock_features(), Some(clock.features(0)));
+}
