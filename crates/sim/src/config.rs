@@ -715,6 +715,22 @@ pub struct RewardConfig {
     /// for 2 · (fraction − 0.5) of the cycle).
     #[serde(skip_serializing_if = "is_default_stance")]
     pub gait_stance_fraction: f64,
+    /// Weight of Humanoid-Gym's joint-reference term on the gait clock
+    /// (`rewards::gait_joint_reference`, in (0, 1] per step; Humanoid-Gym: 1.6 beside
+    /// linear / yaw tracking weights of 1.2 / 1.1); needs `gait_clock_period_s`. Default 0,
+    /// not written.
+    #[serde(skip_serializing_if = "is_default")]
+    pub gait_joint_reference: f64,
+    /// How far (rad, at the hip pitch and ankle; twice at the knee) the joint reference bends
+    /// a leg at the middle of its swing (Humanoid-Gym: 0.25 at the hip for its XBot).
+    #[serde(skip_serializing_if = "is_default_swing")]
+    pub gait_swing_amplitude_rad: f64,
+}
+
+const HUMANOID_GYM_SWING_RAD: f64 = 0.25;
+
+fn is_default_swing(x: &f64) -> bool {
+    *x == HUMANOID_GYM_SWING_RAD
 }
 
 const UNITREE_STANCE_FRACTION: f64 = 0.55;
@@ -752,6 +768,8 @@ impl Default for RewardConfig {
             gait_contact: 0.0,
             gait_clock_period_s: None,
             gait_stance_fraction: UNITREE_STANCE_FRACTION,
+            gait_joint_reference: 0.0,
+            gait_swing_amplitude_rad: HUMANOID_GYM_SWING_RAD,
         }
     }
 }
@@ -767,12 +785,23 @@ impl RewardConfig {
         }
         if let Some(period) = self.gait_clock_period_s {
             positive("rewards.gait_clock_period_s", period)?;
-        } else if self.gait_contact != 0.0 {
+        } else if let Some(key) = [
+            ("rewards.gait_contact", self.gait_contact),
+            ("rewards.gait_joint_reference", self.gait_joint_reference),
+        ]
+        .iter()
+        .find(|(_, w)| *w != 0.0)
+        .map(|(k, _)| k)
+        {
             return Err(config_err(
-                "rewards.gait_contact",
-                "pays the feet for following the gait clock; set rewards.gait_clock_period_s (e.g. 0.8) or the weight to 0",
+                *key,
+                "pays the legs for following the gait clock; set rewards.gait_clock_period_s (e.g. 0.8) or the weight to 0",
             ));
         }
+        non_negative(
+            "rewards.gait_swing_amplitude_rad",
+            self.gait_swing_amplitude_rad,
+        )?;
         if !(self.gait_stance_fraction > 0.0 && self.gait_stance_fraction < 1.0) {
             return Err(config_err(
                 "rewards.gait_stance_fraction",
@@ -1353,8 +1382,14 @@ mod tests {
     #[test]
     fn the_gait_clock_is_written_only_when_on_and_its_weight_needs_it() {
         let on = check_late_key(
-            &["gait_contact", "gait_clock_period_s", "gait_stance_fraction"],
-            "[rewards]\ngait_contact = 0.3\ngait_clock_period_s = 0.8\ngait_stance_fraction = 0.6\n",
+            &[
+                "gait_contact",
+                "gait_clock_period_s",
+                "gait_stance_fraction",
+                "gait_joint_reference",
+                "gait_swing_amplitude_rad",
+            ],
+            "[rewards]\ngait_contact = 0.3\ngait_clock_period_s = 0.8\ngait_stance_fraction = 0.6\ngait_joint_reference = 1.0\ngait_swing_amplitude_rad = 0.3\n",
         );
         let clock = on.gait_clock().unwrap();
         assert_eq!((clock.period_s, clock.dt_s), (0.8, 0.02));
@@ -1366,6 +1401,13 @@ mod tests {
             e.contains("rewards.gait_contact") && e.contains("gait_clock_period_s"),
             "{e}"
         );
+        let e = SimConfig::from_toml_str(
+            "[rewards]\ngait_joint_reference = 1.0\n",
+            Path::new("x.toml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("rewards.gait_joint_reference"), "{e}");
     }
 
     #[test]

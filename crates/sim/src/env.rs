@@ -126,6 +126,8 @@ pub struct H1Env {
     step_air_time: f64,
     /// The gait-contact term of the step being evaluated (`rewards.gait_contact`).
     step_gait_contact: f64,
+    /// The gait joint-reference term of the step being evaluated.
+    step_gait_reference: f64,
     /// The gait clock the feet are paid to follow, when the config sets one.
     gait_clock: Option<crate::GaitClock>,
     /// The base velocities the tracking terms see (vx, vy, ω_z; base frame): low-passed with
@@ -191,6 +193,7 @@ impl H1Env {
             step_action_rate: 0.0,
             step_air_time: 0.0,
             step_gait_contact: 0.0,
+            step_gait_reference: 0.0,
             gait_clock,
             tracked_velocity: [0.0; 3],
             tracking_alpha,
@@ -502,6 +505,17 @@ impl H1Env {
                 self.command,
             );
         }
+        if let (Some(clock), true) = (self.gait_clock, w.gait_joint_reference != 0.0) {
+            let q = &self.data.qpos()[QPOS_JOINTS..QPOS_JOINTS + NUM_JOINTS];
+            self.step_gait_reference = rewards::gait_joint_reference(
+                q,
+                &self.shared.cfg.control.default_joint_pos_rad,
+                clock.leg_phases(self.step),
+                w.gait_stance_fraction,
+                w.gait_swing_amplitude_rad,
+                self.command,
+            );
+        }
         if let (true, Some(contact)) = (self.shared.cfg.rewards.feet_air_time != 0.0, contact) {
             let dt = self.shared.cfg.control.policy_dt_s();
             let mut first = [false; 2];
@@ -659,6 +673,7 @@ impl H1Env {
             action_rate: w.action_rate * self.step_action_rate,
             feet_air_time: w.feet_air_time * self.step_air_time,
             gait_contact: w.gait_contact * self.step_gait_contact,
+            gait_joint_reference: w.gait_joint_reference * self.step_gait_reference,
         };
         let mut out = StepResult {
             reward: terms.total() as f32,

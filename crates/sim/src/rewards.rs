@@ -4,8 +4,9 @@
 use serde::{Deserialize, Serialize};
 
 /// One step's reward terms, weighted, by name. The first six are SPEC §3's; `action_rate` and
-/// `feet_air_time` are borrowed from legged_gym, `gait_contact` from unitree_rl_gym (SPEC §3
-/// allows public recipes when the expert does not learn), and weigh 0 by default. The two tracking terms are the task reward (which
+/// `feet_air_time` are borrowed from legged_gym, `gait_contact` from unitree_rl_gym and
+/// `gait_joint_reference` from Humanoid-Gym (SPEC §3 allows public recipes when the expert
+/// does not learn), and weigh 0 by default. The two tracking terms are the task reward (which
 /// AMP blends with the style reward); the rest regularize. `T` is f64 while the env computes
 /// them, f32 in the vector env's buffers.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -19,11 +20,12 @@ pub struct RewardTerms<T = f32> {
     pub action_rate: T,
     pub feet_air_time: T,
     pub gait_contact: T,
+    pub gait_joint_reference: T,
 }
 
 /// The names of `RewardTerms`' fields, in the order of `to_array` and of the vector env's
 /// `reward_terms` buffer (and the config's `[env.rewards]` keys).
-pub const REWARD_TERM_NAMES: [&str; 9] = [
+pub const REWARD_TERM_NAMES: [&str; 10] = [
     "tracking_lin_vel",
     "tracking_ang_vel",
     "dof_pos_limits",
@@ -33,6 +35,7 @@ pub const REWARD_TERM_NAMES: [&str; 9] = [
     "action_rate",
     "feet_air_time",
     "gait_contact",
+    "gait_joint_reference",
 ];
 pub const NUM_REWARD_TERMS: usize = REWARD_TERM_NAMES.len();
 
@@ -49,6 +52,7 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
             self.action_rate,
             self.feet_air_time,
             self.gait_contact,
+            self.gait_joint_reference,
         ]
     }
 
@@ -65,6 +69,7 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
             action_rate: v[6],
             feet_air_time: v[7],
             gait_contact: v[8],
+            gait_joint_reference: v[9],
         }
     }
 
@@ -79,6 +84,7 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
             action_rate: f(self.action_rate),
             feet_air_time: f(self.feet_air_time),
             gait_contact: f(self.gait_contact),
+            gait_joint_reference: f(self.gait_joint_reference),
         }
     }
 
@@ -201,6 +207,47 @@ pub fn gait_contact(
         .count() as f64
 }
 
+/// The leg joints a gait-clock joint reference bends, per leg, as indices into the 19 joints
+/// (hip pitch, knee, ankle), and the direction each bends to lift the foot: the hip flexes
+/// forward (−), the knee bends (+), the ankle flexes back (−) — twice as far at the knee, so
+/// the foot rises level, as Humanoid-Gym's reference does.
+pub const GAIT_REFERENCE_JOINTS: [[(usize, f64); 3]; 2] = [
+    [(2, -1.0), (3, 2.0), (4, -1.0)],
+    [(7, -1.0), (8, 2.0), (9, -1.0)],
+];
+
+/// Humanoid-Gym's `joint_pos` term on the gait clock: exp(−2 ‖q − q_ref‖) over both legs'
+/// hip-pitch, knee and ankle joints, where q_ref is the default pose with each leg, during its
+/// swing (phase ≥ `stance_fraction`), bent by `amplitude` · sin(π · swing progress) along
+/// `GAIT_REFERENCE_JOINTS`. A dense target where `gait_contact` is all-or-nothing: every bit
+/// of knee bend at the right phase pays. Nothing while the command asks to stand.
+pub fn gait_joint_reference(
+    q: &[f64],
+    default_q: &[f64],
+    leg_phases: [f64; 2],
+    stance_fraction: f64,
+    amplitude: f64,
+    command: [f64; 3],
+) -> f64 {
+    if !air_time_pays(command, true) {
+        return 0.0;
+    }
+    let mut sq = 0.0;
+    for (leg, joints) in GAIT_REFERENCE_JOINTS.iter().enumerate() {
+        let p = leg_phases[leg];
+        let lift = if p >= stance_fraction {
+            (std::f64::consts::PI * (p - stance_fraction) / (1.0 - stance_fraction)).sin()
+        } else {
+            0.0
+        };
+        for &(j, dir) in joints {
+            let d = q[j] - (default_q[j] + dir * amplitude * lift);
+            sq += d * d;
+        }
+    }
+    (-2.0 * sq.sqrt()).exp()
+}
+
 /// Which rule turns the feet's swing and stance times into the air-time term.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -285,6 +332,27 @@ mod tests {
             2.0
         );
         assert_eq!(gait_contact([true, false], phases, 0.55, [0.0; 3]), 0.0);
+    }
+
+    #[test]
+    fn the_joint_reference_bends_the_swing_leg_by_its_phase() {
+        let default_q = [0.1; 19];
+        let walk = [0.5, 0.0, 0.0];
+        // Left in stance, right mid-swing (phase 0.775 with stance 0.55: progress 0.5, lift 1).
+        let phases = [0.2, 0.775];
+        let mut q = default_q;
+        q[7] -= 0.25;
+        q[8] += 0.5;
+        q[9] -= 0.25;
+        let r = |q: &[f64], c| gait_joint_reference(q, &default_q, phases, 0.55, 0.25, c);
+        assert!((r(&q, walk) - 1.0).abs() < 1e-12, "{}", r(&q, walk));
+        // Standing straight misses the swing by ‖(0.25, 0.5, 0.25)‖.
+        let want = (-2.0 * (0.25f64 * 0.25 * 2.0 + 0.25).sqrt()).exp();
+        assert!((r(&default_q, walk) - want).abs() < 1e-12);
+        // Joints outside the reference do not count; a standing command pays nothing.
+        q[0] = 3.0;
+        assert!((r(&q, walk) - 1.0).abs() < 1e-12);
+        assert_eq!(r(&q, [0.0; 3]), 0.0);
     }
 
     #[test]

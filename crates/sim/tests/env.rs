@@ -959,16 +959,19 @@ fn positive_biped_air_time_pays_what_the_contacts_say() {
 }
 
 /// With the gait clock on, every step pays `gait_contact` × the feet whose contact agrees
-/// with their phase at the state reached (left at φ, right half a cycle later), and the
-/// clock the actor would see restarts with each episode.
+/// with their phase at the state reached (left at φ, right half a cycle later) and
+/// `gait_joint_reference` × the legs' closeness to their phase's bend, and the clock the actor
+/// would see restarts with each episode.
 #[test]
-fn the_gait_contact_term_pays_the_feet_that_follow_the_clock() {
+fn the_gait_terms_pay_the_legs_that_follow_the_clock() {
     let mut cfg = config(&[]);
     cfg.rewards.gait_clock_period_s = Some(0.8);
     cfg.rewards.gait_contact = 0.25;
+    cfg.rewards.gait_joint_reference = 0.5;
     cfg.rewards.gait_stance_fraction = 0.6;
     cfg.commands.standing_fraction = 0.0;
     let clock = cfg.gait_clock().unwrap();
+    let default_q = cfg.control.default_joint_pos_rad;
     let mut env = H1Env::new(shared(cfg), 3, 0);
     assert_eq!(env.gait_clock_features(), Some(clock.features(0)));
     let mut rng = ChaCha8Rng::seed_from_u64(8);
@@ -976,15 +979,26 @@ fn the_gait_contact_term_pays_the_feet_that_follow_the_clock() {
     for step in 1..=60 {
         let r = env.step(&jittery_action(&mut rng));
         assert!(!r.done(), "ended at step {step}");
-        let want = drdp_sim::rewards::gait_contact(
-            env.feet_touching_ground(),
-            clock.leg_phases(step),
+        let phases = clock.leg_phases(step);
+        let want =
+            drdp_sim::rewards::gait_contact(env.feet_touching_ground(), phases, 0.6, env.command());
+        assert_eq!(r.terms.gait_contact, (0.25 * want) as f32, "step {step}");
+        let q = &env.data().qpos()[7..26];
+        let reference = drdp_sim::rewards::gait_joint_reference(
+            q,
+            &default_q,
+            phases,
             0.6,
+            0.25,
             env.command(),
         );
-        assert_eq!(r.terms.gait_contact, (0.25 * want) as f32, "step {step}");
+        assert_eq!(
+            r.terms.gait_joint_reference,
+            (0.5 * reference) as f32,
+            "step {step}"
+        );
         assert_eq!(env.gait_clock_features(), Some(clock.features(step)));
-        if want > 0.0 {
+        if want > 0.0 && reference > 0.0 {
             paid += 1;
         } else {
             unpaid += 1;
