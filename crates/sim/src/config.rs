@@ -708,7 +708,8 @@ pub struct RewardConfig {
     pub gait_contact: f64,
     /// The gait clock's period (s), when set (`drdp_sim::gait_clock`; unitree_rl_gym: 0.8):
     /// the expert trainer appends the clock to the actor's input and `gait_contact` pays the
-    /// feet for following it. Unset (the default, not written): no clock.
+    /// feet for following it. Unset (the default, not written): no clock. Measured (session
+    /// 24): 0.8 s was never followed, 0.36 s (the runs' own cadence) was.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gait_clock_period_s: Option<f64>,
     /// The part of each leg's cycle it should stand (unitree_rl_gym: 0.55; both feet stand

@@ -8,6 +8,11 @@
 //! reward for feet that follow it (`rewards.gait_contact`), give it one. The clock is not
 //! part of SPEC §2's 63-value observation (nor of the datasets): the trainer appends its
 //! (sin 2πφ, cos 2πφ) to the actor's input, and the saved policy counts its own steps.
+//!
+//! The period has to suit the gait PPO finds (BENCHMARKS "Session 24"): the runs' feet never
+//! followed unitree_rl_gym's 0.8 s cycle (their shuffle stays at 5–7 steps/s), while a 0.36 s
+//! clock — the cadence they reach by themselves — was followed within 300 iterations and gave
+//! the first mean-action turn in place (turn probe TP-fast).
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
