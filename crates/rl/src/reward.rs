@@ -64,16 +64,19 @@ mod tests {
             base_orientation: -0.5,
             action_rate: -0.0625,
             feet_air_time: 0.25,
+            gait_contact: 0.25,
+            gait_joint_reference: 0.125,
         }
     }
 
     #[test]
     fn the_mix_on_hand_computed_values() {
         let t = terms();
-        // task 1.2, regularization −0.25 − 0.125 − 0.0625 − 0.5 − 0.0625 + 0.25 = −0.75.
+        // task 1.2, regularization −0.25 − 0.125 − 0.0625 − 0.5 − 0.0625 + 0.25 + 0.25 + 0.125
+        // = −0.375.
         assert!((t.task() - 1.2).abs() < 1e-6);
-        assert!((t.regularization() + 0.75).abs() < 1e-6);
-        assert!((t.total() - 0.45).abs() < 1e-6);
+        assert!((t.regularization() + 0.375).abs() < 1e-6);
+        assert!((t.total() - 0.825).abs() < 1e-6);
         let mix = RewardMix {
             amp: true,
             task_lerp: 0.25,
@@ -81,20 +84,24 @@ mod tests {
             only_positive: false,
             gamma: 0.99,
         };
-        // 2 · (0.75 · 0.6 + 0.25 · 1.2 − 0.75) = 2 · 0.0 = 0.
-        assert!(mix.step(&t, 0.6).abs() < 1e-6, "{}", mix.step(&t, 0.6));
-        // Style 1.0: 2 · (0.75 + 0.3 − 0.75) = 0.6.
-        assert!((mix.step(&t, 1.0) - 0.6).abs() < 1e-6);
-        // Style 0: 2 · (0.3 − 0.75) = −0.9, or 0 when clipped.
-        assert!((mix.step(&t, 0.0) + 0.9).abs() < 1e-6);
+        // 2 · (0.75 · 0.6 + 0.25 · 1.2 − 0.375) = 2 · 0.375 = 0.75.
+        assert!(
+            (mix.step(&t, 0.6) - 0.75).abs() < 1e-6,
+            "{}",
+            mix.step(&t, 0.6)
+        );
+        // Style 1.0: 2 · (0.75 + 0.3 − 0.375) = 1.35.
+        assert!((mix.step(&t, 1.0) - 1.35).abs() < 1e-6);
+        // Style 0: 2 · (0.3 − 0.375) = −0.15, or 0 when clipped.
+        assert!((mix.step(&t, 0.0) + 0.15).abs() < 1e-6);
         let clipped = RewardMix {
             only_positive: true,
             ..mix
         };
         assert_eq!(clipped.step(&t, 0.0), 0.0);
-        // Without AMP the style reward plays no part: 2 · (1.2 − 0.75) = 0.9.
+        // Without AMP the style reward plays no part: 2 · (1.2 − 0.375) = 1.65.
         let plain = RewardMix { amp: false, ..mix };
-        assert!((plain.step(&t, 0.0) - 0.9).abs() < 1e-6);
+        assert!((plain.step(&t, 0.0) - 1.65).abs() < 1e-6);
         assert_eq!(plain.step(&t, 0.0), plain.step(&t, 1.0));
         // A time-out adds the discounted value of the state reached; a fall adds nothing.
         assert!((mix.bootstrapped(0.6, 10.0) - (0.6 + 9.9)).abs() < 1e-5);
@@ -111,6 +118,9 @@ mod tests {
             }
             if *name == "feet_air_time" {
                 assert_eq!(v, 0.25);
+            }
+            if *name == "gait_joint_reference" {
+                assert_eq!(v, 0.125);
             }
         }
     }
