@@ -796,7 +796,7 @@ impl RewardConfig {
         {
             return Err(config_err(
                 *key,
-                "pays the legs for following the gait clock; set rewards.gait_clock_period_s (e.g. 0.8) or the weight to 0",
+                "pays the legs for following the gait clock; set rewards.gait_clock_period_s (e.g. 0.36, the cadence the runs step at) or the weight to 0",
             ));
         }
         non_negative(
