@@ -44,13 +44,21 @@ pub fn append_clock(rows: Vec<f32>, width: usize, clock: &[f32]) -> Vec<f32> {
     if clock.is_empty() {
         return rows;
     }
-    let k = drdp_sim::gait_clock::CLOCK_DIM;
     let mut out = Vec::with_capacity(rows.len() + clock.len());
+    extend_with_clock(&mut out, &rows, width, clock);
+    out
+}
+
+/// As `append_clock`, onto the end of `out` (no copy of `rows` beyond the one into `out`).
+pub fn extend_with_clock(out: &mut Vec<f32>, rows: &[f32], width: usize, clock: &[f32]) {
+    if clock.is_empty() {
+        return out.extend_from_slice(rows);
+    }
+    let k = drdp_sim::gait_clock::CLOCK_DIM;
     for (r, c) in rows.chunks(width).zip(clock.chunks(k)) {
         out.extend_from_slice(r);
         out.extend_from_slice(c);
     }
-    out
 }
 
 #[derive(Debug, Clone)]

@@ -7,7 +7,7 @@
 use crate::checkpoint::{
     err, read_json, write_json, write_tensors, CheckpointError, NormalizerState,
 };
-use crate::history::ObsHistory;
+use crate::history::{extend_with_clock, ObsHistory};
 use crate::networks::{mlp, Activation};
 use crate::normalizer::Normalizer;
 use drdp_sim::{BatchPolicy, SimConfig, ACTION_DIM, OBS_DIM};
@@ -141,12 +141,17 @@ impl ExpertPolicy {
     /// first, then the gait clock when the actor has one (what `act` builds from its history
     /// and step counts; the ONNX graph's input).
     pub fn act_stacked(&mut self, stacked: &[f32], actions: &mut [f32]) {
-        let width = self.meta.actor_input_dim();
         self.buf.clear();
         self.buf.extend_from_slice(stacked);
+        self.act_on_buf(actions);
+    }
+
+    /// Mean actions for the raw actor inputs in `buf`, normalized there in place.
+    fn act_on_buf(&mut self, actions: &mut [f32]) {
+        let width = self.meta.actor_input_dim();
         self.norm
             .apply_leading(&mut self.buf, width, self.meta.obs_input_dim());
-        let b = stacked.len() / width;
+        let b = self.buf.len() / width;
         let out = tch::no_grad(|| {
             self.actor
                 .forward(&Tensor::from_slice(&self.buf).view([b as i64, width as i64]))
@@ -172,20 +177,21 @@ impl BatchPolicy for ExpertPolicy {
             None => Vec::new(),
         };
         self.steps.iter_mut().for_each(|k| *k += 1);
+        self.buf.clear();
         if self.meta.obs_history == 1 {
-            let rows = crate::history::append_clock(obs.to_vec(), OBS_DIM, &clock);
-            return self.act_stacked(&rows, actions);
+            extend_with_clock(&mut self.buf, obs, OBS_DIM, &clock);
+        } else {
+            let frames = self.meta.obs_history;
+            let h = self
+                .history
+                .get_or_insert_with(|| ObsHistory::new(b, frames, OBS_DIM));
+            if h.envs() != b {
+                *h = ObsHistory::new(b, frames, OBS_DIM);
+            }
+            h.push(obs);
+            extend_with_clock(&mut self.buf, h.stacked(), h.width(), &clock);
         }
-        let frames = self.meta.obs_history;
-        let mut h = self
-            .history
-            .take()
-            .filter(|h| h.envs() == b)
-            .unwrap_or_else(|| ObsHistory::new(b, frames, OBS_DIM));
-        h.push(obs);
-        let rows = crate::history::append_clock(h.stacked().to_vec(), h.width(), &clock);
-        self.act_stacked(&rows, actions);
-        self.history = Some(h);
+        self.act_on_buf(actions);
     }
     fn reset_env(&mut self, env: usize) {
         if let Some(h) = self.history.as_mut().filter(|h| env < h.envs()) {

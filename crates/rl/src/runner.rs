@@ -122,9 +122,6 @@ pub struct Runner {
     recent: VecDeque<(f64, u32)>,
     /// Each env's recent observations, raw; the actor sees them stacked (`ppo.obs_history`).
     history: crate::history::ObsHistory,
-    /// The gait clock the actor and critic see after their observations
-    /// (`env.rewards.gait_clock_period_s`; the same in every curriculum stage).
-    clock: Option<drdp_sim::GaitClock>,
     /// The observation's mirror map when the symmetry loss is on.
     obs_mirror: Option<drdp_sim::mirror::SignedPermutation>,
     /// The H1 model folder, to rebuild the envs when a curriculum stage begins.
@@ -288,7 +285,6 @@ impl Runner {
             ep_len: vec![0; n],
             recent: VecDeque::new(),
             history: crate::history::ObsHistory::new(n, frames, OBS_DIM),
-            clock,
             obs_mirror,
             assets: assets.to_path_buf(),
             cfg,
@@ -586,7 +582,7 @@ impl Runner {
     /// Every env's gait-clock features for its current state, `[envs][CLOCK_DIM]` (empty
     /// without a clock).
     fn clock_features(&self) -> Vec<f32> {
-        if self.clock.is_none() {
+        if self.cfg.env.gait_clock().is_none() {
             return Vec::new();
         }
         (0..self.venv.num_envs())
@@ -684,7 +680,7 @@ impl Runner {
         }
         self.critic_norm.apply(&mut tp);
         // A time-out's terminal state is the episode's last step.
-        let clock: Vec<f32> = match self.clock {
+        let clock: Vec<f32> = match self.cfg.env.gait_clock() {
             Some(c) => {
                 let last = self.venv.env(0).shared().cfg.episode_steps();
                 timeouts.iter().flat_map(|_| c.features(last)).collect()
@@ -871,7 +867,7 @@ impl Runner {
             iteration: self.iteration,
             env_steps: self.env_steps,
             obs_history: self.cfg.ppo.obs_history,
-            gait_clock: self.clock,
+            gait_clock: self.cfg.env.gait_clock(),
         };
         ExpertPolicy::export(dir, actor, &meta, &self.venv.env(0).shared().cfg)?;
         Ok(())
@@ -883,7 +879,11 @@ impl Runner {
     pub fn mean_actions(&self, raw_obs: &[f32]) -> Vec<f32> {
         let mut o = raw_obs.to_vec();
         let lead = self.cfg.ppo.obs_history * OBS_DIM;
-        let clock_dim = self.clock.map_or(0, |_| drdp_sim::gait_clock::CLOCK_DIM);
+        let clock_dim = self
+            .cfg
+            .env
+            .gait_clock()
+            .map_or(0, |_| drdp_sim::gait_clock::CLOCK_DIM);
         self.obs_norm.apply_leading(&mut o, lead + clock_dim, lead);
         self.learner.mean_actions(&o)
     }

@@ -495,28 +495,25 @@ impl H1Env {
         let w = &self.shared.cfg.rewards;
         let contact =
             (w.feet_air_time != 0.0 || w.gait_contact != 0.0).then(|| self.feet_touching_ground());
-        if let (Some(clock), Some(contact)) = (self.gait_clock, contact) {
-            // The phase of the state the step reached, which the next observation's clock
-            // shows too (unitree_rl_gym's order).
-            self.step_gait_contact = rewards::gait_contact(
-                contact,
-                clock.leg_phases(self.step),
-                w.gait_stance_fraction,
-                self.command,
-            );
+        // The phase of the state the step reached, which the next observation's clock shows
+        // too (unitree_rl_gym's order).
+        if let Some(phases) = self.gait_clock.map(|c| c.leg_phases(self.step)) {
+            if let Some(contact) = contact.filter(|_| w.gait_contact != 0.0) {
+                self.step_gait_contact =
+                    rewards::gait_contact(contact, phases, w.gait_stance_fraction, self.command);
+            }
+            if w.gait_joint_reference != 0.0 {
+                self.step_gait_reference = rewards::gait_joint_reference(
+                    &self.data.qpos()[QPOS_JOINTS..QPOS_JOINTS + NUM_JOINTS],
+                    &self.shared.cfg.control.default_joint_pos_rad,
+                    phases,
+                    w.gait_stance_fraction,
+                    w.gait_swing_amplitude_rad,
+                    self.command,
+                );
+            }
         }
-        if let (Some(clock), true) = (self.gait_clock, w.gait_joint_reference != 0.0) {
-            let q = &self.data.qpos()[QPOS_JOINTS..QPOS_JOINTS + NUM_JOINTS];
-            self.step_gait_reference = rewards::gait_joint_reference(
-                q,
-                &self.shared.cfg.control.default_joint_pos_rad,
-                clock.leg_phases(self.step),
-                w.gait_stance_fraction,
-                w.gait_swing_amplitude_rad,
-                self.command,
-            );
-        }
-        if let (true, Some(contact)) = (self.shared.cfg.rewards.feet_air_time != 0.0, contact) {
+        if let Some(contact) = contact.filter(|_| w.feet_air_time != 0.0) {
             let dt = self.shared.cfg.control.policy_dt_s();
             let mut first = [false; 2];
             for f in 0..2 {
