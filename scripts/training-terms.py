@@ -10,6 +10,8 @@ import json, sys
 run = sys.argv[1]
 block = int(sys.argv[2]) if len(sys.argv) > 2 else 100
 rows = [json.loads(l) for l in open(f"{run}/metrics.jsonl") if l.strip()]
+for x in rows:  # each row's terms by name, once
+    x["terms"] = dict(x["reward_terms"])
 if not rows:
     sys.exit(f"{run}/metrics.jsonl: no iterations yet")
 terms = [n for n, _ in rows[0]["reward_terms"]]
@@ -23,7 +25,7 @@ print(head)
 for b in range(0, len(rows), block):
     r = rows[b:b + block]
     mean = lambda f: sum(f(x) for x in r) / len(r)
-    term = lambda name: mean(lambda x: dict(x["reward_terms"]).get(name, 0.0))
+    term = lambda name: mean(lambda x: x["terms"].get(name, 0.0))
     line = f"{r[0]['iteration']:>5}-{r[-1]['iteration']:<5} {mean(lambda x: x['tracking_error']):6.3f} "
     line += " ".join(f"{term(t):6.3f}" for t in cols)
     u = lambda k: mean(lambda x: x["update"][k])
