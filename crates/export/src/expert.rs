@@ -4,7 +4,9 @@
 //! history (`ppo.obs_history` = k > 1) takes `[batch, k, 63]`, oldest frame first; the
 //! caller keeps the history (at an episode start, the first observation repeated k times).
 //! An actor trained with a gait clock takes a second input, `gait_clock` = (sin 2πφ, cos 2πφ)
-//! with φ = (steps since the episode began · dt / period) mod 1 (period in the sidecar).
+//! with φ = (steps since the episode began · dt / period) mod 1, or for a speed-driven clock
+//! the phase integrated from the commanded speed (the sidecar's usage says which, with the
+//! numbers).
 use crate::onnx::{Attr, Dim, Elem, Graph};
 use crate::params::Params;
 use crate::ExportError;

@@ -222,10 +222,16 @@ pub fn expert(meta: &PolicyMeta, env: &SimConfig, out: &Path) -> Sidecar {
             },
             match meta.gait_clock {
                 None => String::new(),
-                Some(c) => format!(
+                Some(c) if c.is_fixed() => format!(
                     "feed gait_clock = (sin 2πφ, cos 2πφ) with φ = (k · {} / {}) mod 1 after k \
                      steps of the episode (0 at its first), ",
                     c.dt_s, c.period_s
+                ),
+                Some(c) => format!(
+                    "feed gait_clock = (sin 2πφ, cos 2πφ) with φ = 0 at the episode's first \
+                     step and, after each step, φ ← (φ + {} · (1 / {} + {} · hypot(vx, vy))) \
+                     mod 1 with (vx, vy) the command of the observation that step acted on, ",
+                    c.dt_s, c.period_s, c.hz_per_mps
                 ),
             }
         ),

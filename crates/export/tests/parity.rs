@@ -201,10 +201,7 @@ fn an_actor_on_an_observation_history_matches_drdp_in_tract() {
 /// stacked) observations; the sidecar names the period.
 #[test]
 fn an_actor_with_a_gait_clock_matches_drdp_in_tract() {
-    let clock = drdp_sim::GaitClock {
-        period_s: 0.8,
-        dt_s: 0.02,
-    };
+    let clock = drdp_sim::GaitClock::fixed(0.8, 0.02);
     for frames in [1, 2] {
         let side = small_actor_matches_in_tract(&format!("clock{frames}"), frames, Some(clock));
         assert_eq!(side["inputs"][1]["name"], "gait_clock");
@@ -215,6 +212,17 @@ fn an_actor_with_a_gait_clock_matches_drdp_in_tract() {
             "{usage}"
         );
     }
+    // A speed-driven clock: the same graph, and the sidecar says how the phase integrates.
+    let fast = drdp_sim::GaitClock {
+        hz_per_mps: 0.75,
+        ..clock
+    };
+    let side = small_actor_matches_in_tract("clock-speed", 1, Some(fast));
+    let usage = side["usage"].as_str().unwrap();
+    assert!(
+        usage.contains("hypot(vx, vy)") && usage.contains("0.75"),
+        "{usage}"
+    );
 }
 
 /// Exports a small random actor taking `frames` observations (and `clock`), checks tract's

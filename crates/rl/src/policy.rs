@@ -3,7 +3,8 @@
 //! trained on an observation history (`ppo.obs_history` > 1) keeps one per env here, reset
 //! by `reset_env` at each episode start, as in training; an actor trained with a gait clock
 //! (`env.rewards.gait_clock_period_s`) counts each env's steps since its episode start here
-//! and sees the clock after its observations.
+//! (a speed-driven clock integrates the commanded speed its observations show) and sees the
+//! clock after its observations.
 use crate::checkpoint::{
     err, read_json, write_json, write_tensors, CheckpointError, NormalizerState,
 };
@@ -88,8 +89,9 @@ pub struct ExpertPolicy {
     pub env: Option<SimConfig>,
     /// Per env, the frames the actor sees (sized by the first `act`).
     history: Option<ObsHistory>,
-    /// Per env, the control steps since its episode began (the gait clock's time).
-    steps: Vec<u32>,
+    /// Per env, the control steps since its episode began and the gait clock's phase (a
+    /// speed-driven clock integrates the commands its observations showed).
+    steps: Vec<(u32, f64)>,
     buf: Vec<f32>,
 }
 
@@ -170,13 +172,24 @@ impl BatchPolicy for ExpertPolicy {
         let b = obs.len() / OBS_DIM;
         if self.steps.len() != b {
             // Another batch size starts every env afresh.
-            self.steps = vec![0; b];
+            self.steps = vec![(0, 0.0); b];
         }
         let clock: Vec<f32> = match self.meta.gait_clock {
-            Some(c) => self.steps.iter().flat_map(|&k| c.features(k)).collect(),
+            Some(c) => {
+                let clock = self
+                    .steps
+                    .iter()
+                    .flat_map(|&(_, phase)| drdp_sim::gait_clock::features(phase))
+                    .collect();
+                let cmd = drdp_sim::ObsLayout::COMMAND.start;
+                for ((k, phase), o) in self.steps.iter_mut().zip(obs.chunks(OBS_DIM)) {
+                    *phase = c.next_phase(*phase, *k, [o[cmd], o[cmd + 1]]);
+                    *k += 1;
+                }
+                clock
+            }
             None => Vec::new(),
         };
-        self.steps.iter_mut().for_each(|k| *k += 1);
         self.buf.clear();
         if self.meta.obs_history == 1 {
             extend_with_clock(&mut self.buf, obs, OBS_DIM, &clock);
@@ -198,7 +211,7 @@ impl BatchPolicy for ExpertPolicy {
             h.reset(env);
         }
         if let Some(k) = self.steps.get_mut(env) {
-            *k = 0;
+            *k = (0, 0.0);
         }
     }
     fn name(&self) -> String {

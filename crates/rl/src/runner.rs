@@ -679,12 +679,13 @@ impl Runner {
             );
         }
         self.critic_norm.apply(&mut tp);
-        // A time-out's terminal state is the episode's last step.
+        // The clock of each time-out's terminal state, as the env left it.
+        let k = drdp_sim::gait_clock::CLOCK_DIM;
         let clock: Vec<f32> = match self.cfg.env.gait_clock() {
-            Some(c) => {
-                let last = self.venv.env(0).shared().cfg.episode_steps();
-                timeouts.iter().flat_map(|_| c.features(last)).collect()
-            }
+            Some(_) => timeouts
+                .iter()
+                .flat_map(|&e| self.venv.terminal_clock[e * k..(e + 1) * k].iter().copied())
+                .collect(),
             None => Vec::new(),
         };
         let tp = append_clock(tp, PRIVILEGED_DIM, &clock);

@@ -653,14 +653,16 @@ fn history_actor_resumes_exactly_and_acts_on_its_stacked_frames() {
     std::fs::remove_dir_all(&b).ok();
 }
 
-/// An actor with a gait clock (and the symmetry augmentation, which mirrors the clock too):
-/// the run resumes exactly, pays the feet for following the clock, and the exported policy,
-/// fed one observation per step, acts like the trained actor on the observation followed by
-/// the clock of its step in the episode — from 0 again after `reset_env`.
+/// An actor with a speed-driven gait clock (and the symmetry augmentation, which mirrors the
+/// clock too): the run resumes exactly, pays the feet for following the clock, and the
+/// exported policy, fed one observation per step, acts like the trained actor on the
+/// observation followed by the clock phase the observed commands integrate to — from 0 again
+/// after `reset_env`.
 #[test]
 fn clock_actor_resumes_exactly_and_sees_the_clock_of_its_step() {
     let mut cfg = tiny();
     cfg.env.rewards.gait_clock_period_s = Some(0.8);
+    cfg.env.rewards.gait_clock_hz_per_mps = 0.5;
     cfg.env.rewards.gait_contact = 0.3;
     cfg.ppo.symmetry_augmentation = true;
     let (a, b, r) = straight_and_resumed(&cfg, "clock");
@@ -674,20 +676,37 @@ fn clock_actor_resumes_exactly_and_sees_the_clock_of_its_step() {
 
     let mut p = ExpertPolicy::load(&b).unwrap();
     let clock = p.meta.gait_clock.expect("the policy keeps its clock");
-    assert_eq!(clock.period_s, 0.8);
+    assert_eq!((clock.period_s, clock.hz_per_mps), (0.8, 0.5));
     let obs: Vec<f32> = (0..OBS_DIM).map(|i| (i % 9) as f32 / 4.0 - 1.0).collect();
-    let row = |step: u32| -> Vec<f32> { obs.iter().copied().chain(clock.features(step)).collect() };
+    let cmd = &obs[drdp_sim::ObsLayout::COMMAND];
+    let xy = [cmd[0], cmd[1]];
+    assert!(
+        clock.frequency_hz(xy) > 1.0 / 0.8,
+        "the observed command walks: {xy:?}"
+    );
+    let row = |phase: f64| -> Vec<f32> {
+        obs.iter()
+            .copied()
+            .chain(drdp_sim::gait_clock::features(phase))
+            .collect()
+    };
     let mut got = vec![0.0f32; drdp_sim::ACTION_DIM];
+    let mut phase = 0.0;
     for step in 0..3 {
         p.act(&obs, &[], &mut got);
-        assert_eq!(got, r.mean_actions(&row(step)), "step {step}");
+        assert_eq!(got, r.mean_actions(&row(phase)), "step {step}");
+        phase = clock.next_phase(phase, step, xy);
     }
+    assert!(
+        (phase - clock.phase(3)).abs() > 1e-3,
+        "it ran at the standing rate"
+    );
     p.reset_env(0);
     p.act(&obs, &[], &mut got);
-    assert_eq!(got, r.mean_actions(&row(0)), "after reset_env");
+    assert_eq!(got, r.mean_actions(&row(0.0)), "after reset_env");
     assert_ne!(
-        r.mean_actions(&row(0)),
-        r.mean_actions(&row(10)),
+        r.mean_actions(&row(0.0)),
+        r.mean_actions(&row(0.25)),
         "the actor ignores its clock"
     );
     std::fs::remove_dir_all(&a).ok();

@@ -222,6 +222,7 @@ impl SimConfig {
             .map(|period_s| crate::GaitClock {
                 period_s,
                 dt_s: self.control.policy_dt_s(),
+                hz_per_mps: self.rewards.gait_clock_hz_per_mps,
             })
     }
 
@@ -712,6 +713,13 @@ pub struct RewardConfig {
     /// 24): 0.8 s was never followed, 0.36 s (the runs' own cadence) was.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gait_clock_period_s: Option<f64>,
+    /// How much the clock's cycle frequency rises per m/s of commanded planar speed (Hz per
+    /// m/s; `gait_clock_period_s` is then the period under a zero planar command, used by
+    /// standing and turning in place): the cadence follows the speed instead of capping it
+    /// (run AL, session 25: a fixed 0.36 s clock held every command to 5.5 steps/s and the
+    /// walk to ~0.9 m/s). Default 0, not written: a fixed clock. Needs `gait_clock_period_s`.
+    #[serde(skip_serializing_if = "is_default")]
+    pub gait_clock_hz_per_mps: f64,
     /// The part of each leg's cycle it should stand (unitree_rl_gym: 0.55; both feet stand
     /// for 2 · (fraction − 0.5) of the cycle).
     #[serde(skip_serializing_if = "is_default_stance")]
@@ -768,6 +776,7 @@ impl Default for RewardConfig {
             yaw_tracking_sigma: None,
             gait_contact: 0.0,
             gait_clock_period_s: None,
+            gait_clock_hz_per_mps: 0.0,
             gait_stance_fraction: UNITREE_STANCE_FRACTION,
             gait_joint_reference: 0.0,
             gait_swing_amplitude_rad: HUMANOID_GYM_SWING_RAD,
@@ -784,11 +793,13 @@ impl RewardConfig {
         if let Some(sigma) = self.yaw_tracking_sigma {
             positive("rewards.yaw_tracking_sigma", sigma)?;
         }
+        non_negative("rewards.gait_clock_hz_per_mps", self.gait_clock_hz_per_mps)?;
         if let Some(period) = self.gait_clock_period_s {
             positive("rewards.gait_clock_period_s", period)?;
         } else if let Some(key) = [
             ("rewards.gait_contact", self.gait_contact),
             ("rewards.gait_joint_reference", self.gait_joint_reference),
+            ("rewards.gait_clock_hz_per_mps", self.gait_clock_hz_per_mps),
         ]
         .iter()
         .find(|(_, w)| *w != 0.0)
@@ -796,7 +807,7 @@ impl RewardConfig {
         {
             return Err(config_err(
                 *key,
-                "pays the legs for following the gait clock; set rewards.gait_clock_period_s (e.g. 0.36, the cadence the runs step at) or the weight to 0",
+                "needs the gait clock: set rewards.gait_clock_period_s (e.g. 0.36, the cadence the runs step at) or this key to 0",
             ));
         }
         non_negative(
@@ -1386,14 +1397,18 @@ mod tests {
             &[
                 "gait_contact",
                 "gait_clock_period_s",
+                "gait_clock_hz_per_mps",
                 "gait_stance_fraction",
                 "gait_joint_reference",
                 "gait_swing_amplitude_rad",
             ],
-            "[rewards]\ngait_contact = 0.3\ngait_clock_period_s = 0.8\ngait_stance_fraction = 0.6\ngait_joint_reference = 1.0\ngait_swing_amplitude_rad = 0.3\n",
+            "[rewards]\ngait_contact = 0.3\ngait_clock_period_s = 0.8\ngait_clock_hz_per_mps = 0.5\ngait_stance_fraction = 0.6\ngait_joint_reference = 1.0\ngait_swing_amplitude_rad = 0.3\n",
         );
         let clock = on.gait_clock().unwrap();
-        assert_eq!((clock.period_s, clock.dt_s), (0.8, 0.02));
+        assert_eq!(
+            (clock.period_s, clock.dt_s, clock.hz_per_mps),
+            (0.8, 0.02, 0.5)
+        );
         assert_eq!(SimConfig::default().gait_clock(), None);
         let e = SimConfig::from_toml_str("[rewards]\ngait_contact = 0.3\n", Path::new("x.toml"))
             .unwrap_err()
@@ -1409,6 +1424,16 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("rewards.gait_joint_reference"), "{e}");
+        let e = SimConfig::from_toml_str(
+            "[rewards]\ngait_clock_hz_per_mps = 0.5\n",
+            Path::new("x.toml"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("rewards.gait_clock_hz_per_mps") && e.contains("gait_clock_period_s"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -1467,6 +1492,10 @@ mod tests {
             (
                 "[rewards]\ngait_clock_period_s = 0\n",
                 "rewards.gait_clock_period_s",
+            ),
+            (
+                "[rewards]\ngait_clock_period_s = 0.4\ngait_clock_hz_per_mps = -1\n",
+                "rewards.gait_clock_hz_per_mps",
             ),
             (
                 "[rewards]\ngait_stance_fraction = 1.0\n",

@@ -130,6 +130,8 @@ pub struct H1Env {
     step_gait_reference: f64,
     /// The gait clock the feet are paid to follow, when the config sets one.
     gait_clock: Option<crate::GaitClock>,
+    /// Its phase in the current state (0 at an episode's start).
+    clock_phase: f64,
     /// The base velocities the tracking terms see (vx, vy, ω_z; base frame): low-passed with
     /// `rewards.tracking_filter_s` (ω_z with `rewards.yaw_tracking_filter_s` when set), the
     /// instantaneous ones when it is 0.
@@ -195,6 +197,7 @@ impl H1Env {
             step_gait_contact: 0.0,
             step_gait_reference: 0.0,
             gait_clock,
+            clock_phase: 0.0,
             tracked_velocity: [0.0; 3],
             tracking_alpha,
             step: 0,
@@ -261,6 +264,7 @@ impl H1Env {
         let reference_command = self.place_initial_state();
 
         self.step = 0;
+        self.clock_phase = 0.0;
         self.last_action = [0.0; NUM_JOINTS];
         self.feet_air_time = [0.0; 2];
         self.feet_contact_time = [0.0; 2];
@@ -471,6 +475,11 @@ impl H1Env {
             self.apply_pd();
             self.data.step();
         }
+        if let Some(c) = self.gait_clock {
+            // Under the command the step ran with (the one its observation showed).
+            let xy = [self.command[0] as f32, self.command[1] as f32];
+            self.clock_phase = c.next_phase(self.clock_phase, self.step, xy);
+        }
         self.step += 1;
 
         let rand_cfg = &self.shared.cfg.randomization;
@@ -497,7 +506,10 @@ impl H1Env {
             (w.feet_air_time != 0.0 || w.gait_contact != 0.0).then(|| self.feet_touching_ground());
         // The phase of the state the step reached, which the next observation's clock shows
         // too (unitree_rl_gym's order).
-        if let Some(phases) = self.gait_clock.map(|c| c.leg_phases(self.step)) {
+        if let Some(phases) = self
+            .gait_clock
+            .map(|_| crate::gait_clock::leg_phases(self.clock_phase))
+        {
             if let Some(contact) = contact.filter(|_| w.gait_contact != 0.0) {
                 self.step_gait_contact =
                     rewards::gait_contact(contact, phases, w.gait_stance_fraction, self.command);
@@ -808,7 +820,8 @@ impl H1Env {
     }
     /// The gait clock's features for the current state, when the config has a clock.
     pub fn gait_clock_features(&self) -> Option<[f32; crate::gait_clock::CLOCK_DIM]> {
-        self.gait_clock.map(|c| c.features(self.step))
+        self.gait_clock
+            .map(|_| crate::gait_clock::features(self.clock_phase))
     }
     pub fn command(&self) -> [f64; 3] {
         self.command

@@ -13,6 +13,13 @@
 //! followed unitree_rl_gym's 0.8 s cycle (their shuffle stays at 5–7 steps/s), while a 0.36 s
 //! clock — the cadence they reach by themselves — was followed within 300 iterations and gave
 //! the first mean-action turn in place (turn probe TP-fast).
+//!
+//! A fixed clock locks the cadence: run AL's feet stepped at its 0.36 s period under every
+//! command, so its speed could come from the stride alone and capped at ~0.9 m/s (BENCHMARKS
+//! "Session 25"). With `hz_per_mps` > 0 the cycle runs faster the faster the command, as a
+//! walker's cadence rises with speed (Walk These Ways commands its gait frequency outright):
+//! the phase is then integrated step by step, φ ← (φ + dt · f(‖v̂_xy‖)) mod 1, since commands
+//! change within an episode.
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
@@ -22,33 +29,74 @@ pub const CLOCK_DIM: usize = 2;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GaitClock {
-    /// One full gait cycle (two steps), seconds.
+    /// One full gait cycle (two steps) under a zero planar command, seconds.
     pub period_s: f64,
     /// The control step the phase advances by, seconds.
     pub dt_s: f64,
+    /// How much the cycle frequency rises per m/s of commanded planar speed (Hz per m/s);
+    /// 0 (the default, not written): a fixed clock.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub hz_per_mps: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 impl GaitClock {
-    /// The phase after `step` control steps of the episode.
+    /// A clock whose cycle takes `period_s` whatever the command.
+    pub fn fixed(period_s: f64, dt_s: f64) -> Self {
+        GaitClock {
+            period_s,
+            dt_s,
+            hz_per_mps: 0.0,
+        }
+    }
+
+    /// Whether the phase depends on the step count alone.
+    pub fn is_fixed(&self) -> bool {
+        self.hz_per_mps == 0.0
+    }
+
+    /// Cycles per second under a planar command (vx, vy) as the observation carries it
+    /// (f32, so that the env and a policy reading its observations advance alike).
+    pub fn frequency_hz(&self, command_xy: [f32; 2]) -> f64 {
+        let speed = (command_xy[0] as f64).hypot(command_xy[1] as f64);
+        1.0 / self.period_s + self.hz_per_mps * speed
+    }
+
+    /// The phase after `step` control steps at a zero planar command (any command, for a
+    /// fixed clock).
     pub fn phase(&self, step: u32) -> f64 {
         (step as f64 * self.dt_s / self.period_s).fract()
     }
 
-    /// Each leg's phase (left, right): the right leg half a cycle behind.
-    pub fn leg_phases(&self, step: u32) -> [f64; 2] {
-        let p = self.phase(step);
-        [p, (p + 0.5).fract()]
-    }
-
-    /// (sin 2πφ, cos 2πφ): what the actor sees.
-    pub fn features(&self, step: u32) -> [f32; CLOCK_DIM] {
-        let a = TAU * self.phase(step);
-        [a.sin() as f32, a.cos() as f32]
+    /// The phase one control step on from `phase`, the phase after `step` steps of the
+    /// episode, for a step run under `command_xy`. A fixed clock counts the steps (so its
+    /// phase is the same number however it is reached).
+    pub fn next_phase(&self, phase: f64, step: u32, command_xy: [f32; 2]) -> f64 {
+        if self.is_fixed() {
+            self.phase(step + 1)
+        } else {
+            (phase + self.dt_s * self.frequency_hz(command_xy)).fract()
+        }
     }
 }
 
+/// Each leg's phase (left, right) at clock phase `phase`: the right leg half a cycle behind.
+pub fn leg_phases(phase: f64) -> [f64; 2] {
+    [phase, (phase + 0.5).fract()]
+}
+
+/// (sin 2πφ, cos 2πφ): what the actor sees.
+pub fn features(phase: f64) -> [f32; CLOCK_DIM] {
+    let a = TAU * phase;
+    [a.sin() as f32, a.cos() as f32]
+}
+
 /// The clock features of the mirrored state: swapping the legs shifts the phase by half a
-/// cycle, which negates both.
+/// cycle, which negates both. (The mirrored command has the same planar speed, so a
+/// speed-driven clock mirrors alike.)
 pub fn mirrored(features: &[f32]) -> [f32; CLOCK_DIM] {
     [-features[0], -features[1]]
 }
@@ -59,30 +107,66 @@ mod tests {
 
     #[test]
     fn advances_with_the_steps_and_wraps_each_period() {
-        let c = GaitClock {
-            period_s: 0.8,
-            dt_s: 0.02,
-        };
+        let c = GaitClock::fixed(0.8, 0.02);
         assert_eq!(c.phase(0), 0.0);
         assert!((c.phase(10) - 0.25).abs() < 1e-12);
         assert!((c.phase(50) - 0.25).abs() < 1e-9, "40 steps are one period");
-        let [l, r] = c.leg_phases(10);
+        let [l, r] = leg_phases(c.phase(10));
         assert!((l - 0.25).abs() < 1e-12 && (r - 0.75).abs() < 1e-12);
-        let f = c.features(10);
+        assert_eq!(
+            c.next_phase(0.123, 9, [1.0, 0.0]),
+            c.phase(10),
+            "a fixed clock counts"
+        );
+        let f = features(c.phase(10));
         assert!((f[0] - 1.0).abs() < 1e-6 && f[1].abs() < 1e-6, "{f:?}");
     }
 
     #[test]
     fn the_mirrored_clock_is_the_other_legs_phase() {
-        let c = GaitClock {
-            period_s: 0.8,
-            dt_s: 0.02,
-        };
+        let c = GaitClock::fixed(0.8, 0.02);
         for step in [0, 3, 17, 33] {
             // Half a period later (20 steps) the left leg is where the right one was.
-            let m = mirrored(&c.features(step));
-            let later = c.features(step + 20);
+            let m = mirrored(&features(c.phase(step)));
+            let later = features(c.phase(step + 20));
             assert!((m[0] - later[0]).abs() < 1e-5 && (m[1] - later[1]).abs() < 1e-5);
         }
+    }
+
+    #[test]
+    fn a_speed_driven_clock_runs_faster_under_faster_commands() {
+        let c = GaitClock {
+            period_s: 0.5,
+            dt_s: 0.02,
+            hz_per_mps: 1.0,
+        };
+        assert!(!c.is_fixed());
+        assert!((c.frequency_hz([0.0, 0.0]) - 2.0).abs() < 1e-12);
+        // 0.6² + 0.8² = 1 (m/s)²: one more cycle per second, sideways or not.
+        assert!((c.frequency_hz([0.6, -0.8]) - 3.0).abs() < 1e-6);
+        // 25 steps of 0.02 s at 2 Hz: one cycle; at 3 Hz, 1.5 cycles.
+        let run = |cmd: [f32; 2]| (0..25).fold(0.0, |p, k| c.next_phase(p, k, cmd));
+        let stand = run([0.0, 0.0]);
+        assert!(stand < 1e-9 || 1.0 - stand < 1e-9, "{stand}");
+        assert!((run([1.0, 0.0]) - 0.5).abs() < 1e-9);
+        // The phase stays in [0, 1).
+        let p = (0..1000).fold(0.0, |p, k| c.next_phase(p, k, [1.5, 0.0]));
+        assert!((0.0..1.0).contains(&p), "{p}");
+    }
+
+    #[test]
+    fn a_fixed_clock_reads_as_before_and_a_speed_driven_one_writes_its_rate() {
+        let fixed: GaitClock = serde_json::from_str(r#"{"period_s":0.36,"dt_s":0.02}"#).unwrap();
+        assert_eq!(fixed, GaitClock::fixed(0.36, 0.02));
+        assert_eq!(
+            serde_json::to_string(&fixed).unwrap(),
+            r#"{"period_s":0.36,"dt_s":0.02}"#
+        );
+        let fast = GaitClock {
+            hz_per_mps: 0.8,
+            ..fixed
+        };
+        let back: GaitClock = serde_json::from_str(&serde_json::to_string(&fast).unwrap()).unwrap();
+        assert_eq!(back, fast);
     }
 }

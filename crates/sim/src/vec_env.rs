@@ -6,7 +6,8 @@
 //! `obs[env][OBS_DIM]`, `privileged[env][PRIVILEGED_DIM]`, `reward[env]`,
 //! `reward_terms[env][NUM_REWARD_TERMS]`, `terminated[env]`, `timed_out[env]` (0/1), and
 //! `terminal_obs` / `terminal_privileged` (same layouts): the last observation of an episode
-//! that ended this step, before the auto-reset overwrote `obs` (for time-out bootstrapping).
+//! that ended this step, before the auto-reset overwrote `obs` (for time-out bootstrapping);
+//! with a gait clock, `terminal_clock[env][CLOCK_DIM]` too (empty without one).
 use crate::env::{check_len, EnvShared, H1Env, StepResult, ACTION_DIM, OBS_DIM, PRIVILEGED_DIM};
 use crate::error::{Result, SimError};
 use crate::randomization::EpisodeParams;
@@ -25,6 +26,8 @@ pub struct VecEnv {
     pub timed_out: Vec<u8>,
     pub terminal_obs: Vec<f32>,
     pub terminal_privileged: Vec<f32>,
+    /// The gait-clock features of those last states (empty when the envs have no clock).
+    pub terminal_clock: Vec<f32>,
     /// Parameters of each episode that ended during the last step (env index, params).
     pub finished_episodes: Vec<(usize, EpisodeParams)>,
     /// Extra per-env features from the feature hook (e.g. AMP features), `[env][dim]`:
@@ -61,6 +64,9 @@ impl VecEnv {
                 .map(|i| H1Env::new(Arc::clone(&shared), seed, i as u64))
                 .collect()
         });
+        let clock_len = envs[0]
+            .gait_clock_features()
+            .map_or(0, |_| num_envs * crate::gait_clock::CLOCK_DIM);
         let mut v = VecEnv {
             envs,
             pool,
@@ -72,6 +78,7 @@ impl VecEnv {
             timed_out: vec![0; num_envs],
             terminal_obs: vec![0.0; num_envs * OBS_DIM],
             terminal_privileged: vec![0.0; num_envs * PRIVILEGED_DIM],
+            terminal_clock: vec![0.0; clock_len],
             finished_episodes: Vec::new(),
             features: vec![0.0; num_envs],
             next_features: vec![0.0; num_envs],
@@ -193,7 +200,8 @@ impl VecEnv {
         } = self;
         let d = *feature_dim;
         let hook = hook.as_ref();
-        let results: Vec<(StepResult, Option<EpisodeParams>)> = pool.install(|| {
+        type Ended = Option<(EpisodeParams, Option<[f32; crate::gait_clock::CLOCK_DIM]>)>;
+        let results: Vec<(StepResult, Ended)> = pool.install(|| {
             envs.par_iter_mut()
                 .zip(actions.par_chunks(ACTION_DIM))
                 .zip(obs.par_chunks_mut(OBS_DIM))
@@ -215,7 +223,7 @@ impl VecEnv {
                     let mut ended = None;
                     if r.done() {
                         env.write_observations(to, tp);
-                        ended = Some(env.params().clone());
+                        ended = Some((env.params().clone(), env.gait_clock_features()));
                         env.reset();
                     }
                     env.write_observations(o, p);
@@ -238,7 +246,11 @@ impl VecEnv {
                 .copy_from_slice(&r.terms.to_array());
             self.terminated[i] = r.terminated as u8;
             self.timed_out[i] = r.timed_out as u8;
-            if let Some(p) = ended {
+            if let Some((p, clock)) = ended {
+                if let Some(c) = clock {
+                    let k = crate::gait_clock::CLOCK_DIM;
+                    self.terminal_clock[i * k..(i + 1) * k].copy_from_slice(&c);
+                }
                 self.finished_episodes.push((i, p));
             }
         }

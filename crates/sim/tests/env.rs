@@ -973,13 +973,14 @@ fn the_gait_terms_pay_the_legs_that_follow_the_clock() {
     let clock = cfg.gait_clock().unwrap();
     let default_q = cfg.control.default_joint_pos_rad;
     let mut env = H1Env::new(shared(cfg), 3, 0);
-    assert_eq!(env.gait_clock_features(), Some(clock.features(0)));
+    let at = |step: u32| drdp_sim::gait_clock::features(clock.phase(step));
+    assert_eq!(env.gait_clock_features(), Some(at(0)));
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let (mut paid, mut unpaid) = (0, 0);
     for step in 1..=60 {
         let r = env.step(&jittery_action(&mut rng));
         assert!(!r.done(), "ended at step {step}");
-        let phases = clock.leg_phases(step);
+        let phases = drdp_sim::gait_clock::leg_phases(clock.phase(step));
         let want =
             drdp_sim::rewards::gait_contact(env.feet_touching_ground(), phases, 0.6, env.command());
         assert_eq!(r.terms.gait_contact, (0.25 * want) as f32, "step {step}");
@@ -997,7 +998,7 @@ fn the_gait_terms_pay_the_legs_that_follow_the_clock() {
             (0.5 * reference) as f32,
             "step {step}"
         );
-        assert_eq!(env.gait_clock_features(), Some(clock.features(step)));
+        assert_eq!(env.gait_clock_features(), Some(at(step)));
         if want > 0.0 && reference > 0.0 {
             paid += 1;
         } else {
@@ -1006,5 +1007,69 @@ fn the_gait_terms_pay_the_legs_that_follow_the_clock() {
     }
     assert!(paid > 0, "no step was paid ({unpaid} unpaid)");
     env.reset();
-    assert_eq!(env.gait_clock_features(), Some(clock.features(0)));
+    assert_eq!(env.gait_clock_features(), Some(at(0)));
+}
+
+/// A speed-driven clock (`rewards.gait_clock_hz_per_mps`) advances each step by dt · f under
+/// the command that step ran with — faster than the fixed clock under a walking command,
+/// through command changes within the episode — and restarts with each episode.
+#[test]
+fn a_speed_driven_clock_integrates_the_commands_the_steps_ran_under() {
+    let mut cfg = config(&[]);
+    cfg.rewards.gait_clock_period_s = Some(0.5);
+    cfg.rewards.gait_clock_hz_per_mps = 1.5;
+    cfg.rewards.gait_contact = 0.25;
+    cfg.commands.standing_fraction = 0.0;
+    cfg.commands.resample_interval_s = 0.4;
+    let clock = cfg.gait_clock().unwrap();
+    assert!(!clock.is_fixed());
+    let mut env = H1Env::new(shared(cfg), 3, 0);
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let (mut phase, mut commands) = (0.0, Vec::new());
+    for step in 0..60u32 {
+        let c = env.command();
+        commands.push(c);
+        let xy = [c[0] as f32, c[1] as f32];
+        phase = clock.next_phase(phase, step, xy);
+        let r = env.step(&jittery_action(&mut rng));
+        assert!(!r.done(), "ended at step {}", step + 1);
+        assert_eq!(
+            env.gait_clock_features(),
+            Some(drdp_sim::gait_clock::features(phase)),
+            "step {}",
+            step + 1
+        );
+        let want = drdp_sim::rewards::gait_contact(
+            env.feet_touching_ground(),
+            drdp_sim::gait_clock::leg_phases(phase),
+            clock_stance(),
+            env.command(),
+        );
+        assert_eq!(
+            r.terms.gait_contact,
+            (0.25 * want) as f32,
+            "step {}",
+            step + 1
+        );
+    }
+    commands.dedup();
+    assert!(
+        commands.len() > 2,
+        "the command changed within the episode: {commands:?}"
+    );
+    let fixed = clock.phase(60);
+    assert!(
+        (phase - fixed).abs() > 1e-3,
+        "{phase} vs the fixed clock's {fixed}"
+    );
+    env.reset();
+    assert_eq!(
+        env.gait_clock_features(),
+        Some(drdp_sim::gait_clock::features(0.0))
+    );
+}
+
+/// The default stance fraction (unitree_rl_gym's).
+fn clock_stance() -> f64 {
+    drdp_sim::SimConfig::default().rewards.gait_stance_fraction
 }
