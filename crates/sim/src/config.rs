@@ -408,7 +408,7 @@ fn is_default_tolerance(x: &f64) -> bool {
 
 /// Whether a key holds its type's default: keys added after configs were first written are
 /// left out then, so older configs read back (and hash) unchanged.
-fn is_default<T: Default + PartialEq>(x: &T) -> bool {
+pub(crate) fn is_default<T: Default + PartialEq>(x: &T) -> bool {
     *x == T::default()
 }
 

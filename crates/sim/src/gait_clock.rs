@@ -35,12 +35,8 @@ pub struct GaitClock {
     pub dt_s: f64,
     /// How much the cycle frequency rises per m/s of commanded planar speed (Hz per m/s);
     /// 0 (the default, not written): a fixed clock.
-    #[serde(default, skip_serializing_if = "is_zero")]
+    #[serde(default, skip_serializing_if = "crate::config::is_default")]
     pub hz_per_mps: f64,
-}
-
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
 }
 
 impl GaitClock {
