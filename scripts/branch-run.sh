@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Branch an expert run at one of its snapshots with a changed config (how runs AI, AJ and ANc
 # of BENCHMARKS.md were made): the snapshot's checkpoint becomes the new run's checkpoint, with
-# CONFIG as its config, and the parent's metrics up to the snapshot are copied, so
+# CONFIG as its config, and the parent's metrics are copied (resuming drops the lines past the
+# snapshot), so
 #   drdp expert train --out NEW_RUN --resume
 # continues from there under CONFIG. CONFIG must agree with the parent's up to the snapshot's
 # iteration for the branch to equal a from-scratch run of CONFIG (add curriculum stages from
@@ -21,13 +22,7 @@ ITER=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["iteratio
 TMP="$NEW.branching"; rm -rf "$TMP"; mkdir -p "$TMP"
 cp -r "$SNAP/checkpoint" "$TMP/checkpoint"
 cp "$CONFIG" "$TMP/checkpoint/config.toml"
-if [ -f "$PARENT/metrics.jsonl" ]; then
-  python3 - "$PARENT/metrics.jsonl" "$ITER" > "$TMP/metrics.jsonl" <<'EOF'
-import json, sys
-for line in open(sys.argv[1]):
-    if line.strip() and json.loads(line)["iteration"] <= int(sys.argv[2]):
-        sys.stdout.write(line)
-EOF
-fi
+# The whole log: `--resume` keeps only the lines its checkpoint covers (MetricsLog::resume).
+if [ -f "$PARENT/metrics.jsonl" ]; then cp "$PARENT/metrics.jsonl" "$TMP/metrics.jsonl"; fi
 mv "$TMP" "$NEW"
 echo "$NEW: branched from $SNAP at iteration $ITER; continue with: drdp expert train --out $NEW --resume"
