@@ -73,7 +73,7 @@ where
             chart
                 .draw_series(LineSeries::new(
                     data.iter().copied().filter(|p| p.1.is_finite()),
-                    c.stroke_width(2),
+                    c.stroke_width(stroke_width(data.len())),
                 ))
                 .map_err(|e| anyhow!("{e:?}"))?
                 .label(name.as_str())
@@ -95,11 +95,28 @@ where
     Ok(())
 }
 
+/// Line width for a series of `points`: 2 px, or 1 px where there are more points than a
+/// panel has pixels across. plotters builds a thick line's corners as miters, and on a dense
+/// saw-tooth (the return falling to 0 at every checkpoint's env restart) the miter of each
+/// near-vertical turn becomes a spike far past the panel, even the image
+/// (plotters-rs/plotters#549); a 1 px line has no miters.
+fn stroke_width(points: usize) -> u32 {
+    if points > PANEL_WIDTH_PX as usize {
+        1
+    } else {
+        2
+    }
+}
+
+/// Each panel's size in pixels.
+const PANEL_WIDTH_PX: u32 = 420;
+const PANEL_HEIGHT_PX: u32 = 300;
+
 /// Writes `stem.png` and `stem.svg` with the panels in a grid of `cols` columns.
 pub fn write_panels(stem: &Path, panels: &[Panel], cols: usize) -> Result<()> {
     register_font();
     let rows = panels.len().div_ceil(cols) as u32;
-    let size = (420 * cols as u32, 300 * rows);
+    let size = (PANEL_WIDTH_PX * cols as u32, PANEL_HEIGHT_PX * rows);
     let png = stem.with_extension("png");
     draw(
         BitMapBackend::new(&png, size).into_drawing_area(),
@@ -277,4 +294,41 @@ pub fn write_bars(stem: &Path, panels: &[BarPanel]) -> Result<()> {
     let svg = stem.with_extension("svg");
     draw_bars(SVGBackend::new(&svg, (1100, h)).into_drawing_area(), panels)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A training log's return as plotted: a dense saw-tooth (climbing for 99 iterations,
+    /// back to 0 at each checkpoint's env restart). Nothing may be drawn in the image's top
+    /// rows, above the panel's caption: with 2 px lines the miter spikes reached them.
+    #[test]
+    fn dense_saw_tooth_stays_inside_its_panel() {
+        let pts: Vec<(f64, f64)> = (0..2100)
+            .map(|i| (i as f64 * 0.006, (i % 100) as f64 * 0.3))
+            .collect();
+        let panels = [Panel {
+            title: "mean episode return".into(),
+            x_label: "env steps (M)".into(),
+            series: vec![("return".into(), pts)],
+        }];
+        register_font();
+        let (w, h) = (PANEL_WIDTH_PX, PANEL_HEIGHT_PX);
+        let mut buf = vec![0u8; (w * h * 3) as usize];
+        draw(
+            BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area(),
+            &panels,
+            1,
+        )
+        .unwrap();
+        let top_rows = &buf[..(w * 4 * 3) as usize];
+        let drawn = top_rows.chunks(3).filter(|p| p != &[255, 255, 255]).count();
+        assert_eq!(drawn, 0, "{drawn} pixels drawn in the image's top 4 rows");
+        // The line itself is there.
+        assert!(
+            buf.chunks(3).any(|p| p[2] > 200 && p[0] < 60),
+            "no blue line drawn"
+        );
+    }
 }
