@@ -7,8 +7,12 @@
 # continues from there under CONFIG. CONFIG must agree with the parent's up to the snapshot's
 # iteration for the branch to equal a from-scratch run of CONFIG (add curriculum stages from
 # that iteration on; keys that cannot change during a run are refused by drdp on resume).
-# Snapshots carry no replay buffer: the discriminator's replay restarts empty at the branch.
+# Snapshots carry no replay buffer: the discriminator's replay restarts empty at the branch,
+# which then differs from the from-scratch run. A run folder's own checkpoint carries it, so a
+# branch of a folder holding a copy of RUN/checkpoint taken at iteration N (and RUN's
+# metrics.jsonl) is that run exactly (runs AQ-AV, BENCHMARKS session 28):
 #   scripts/branch-run.sh runs/exp/AN/snapshots/it-01800 docs/runs/expert-anc/config.toml runs/exp/ANc
+#   scripts/branch-run.sh runs/exp/AO@1400 docs/runs/expert-au/config.toml runs/exp/AU
 set -euo pipefail
 [ $# -eq 3 ] || { echo "usage: $0 PARENT_RUN/snapshots/it-N|PARENT_RUN CONFIG.toml NEW_RUN" >&2; exit 2; }
 SNAP=${1%/}; CONFIG=$2; NEW=$3

@@ -6,6 +6,10 @@ use std::path::Path;
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
+/// Each learning-curve panel's size in pixels.
+const PANEL_WIDTH_PX: u32 = 420;
+const PANEL_HEIGHT_PX: u32 = 300;
+
 pub fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
@@ -107,10 +111,6 @@ fn stroke_width(points: usize) -> u32 {
         2
     }
 }
-
-/// Each panel's size in pixels.
-const PANEL_WIDTH_PX: u32 = 420;
-const PANEL_HEIGHT_PX: u32 = 300;
 
 /// Writes `stem.png` and `stem.svg` with the panels in a grid of `cols` columns.
 pub fn write_panels(stem: &Path, panels: &[Panel], cols: usize) -> Result<()> {
