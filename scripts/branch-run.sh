@@ -10,7 +10,8 @@
 # Snapshots carry no replay buffer: the discriminator's replay restarts empty at the branch,
 # which then differs from the from-scratch run. A run folder's own checkpoint carries it, so a
 # branch of a folder holding a copy of RUN/checkpoint taken at iteration N (and RUN's
-# metrics.jsonl) is that run exactly (runs AQ-AV, BENCHMARKS session 28):
+# metrics.jsonl) is that run exactly (runs AQ-AV, BENCHMARKS session 28; scripts/keep-checkpoint.sh
+# makes such copies while the parent runs):
 #   scripts/branch-run.sh runs/exp/AN/snapshots/it-01800 docs/runs/expert-anc/config.toml runs/exp/ANc
 #   scripts/branch-run.sh runs/exp/AO@1400 docs/runs/expert-au/config.toml runs/exp/AU
 set -euo pipefail

@@ -4,8 +4,10 @@
 #   scripts/keep-checkpoint.sh runs/exp/AT 1400 1800 &
 # polls RUN/checkpoint/state.json every 5 s and, when it says N, copies RUN/checkpoint and
 # RUN/metrics.jsonl to RUN@N/. The run checkpoints every runner.checkpoint_every iterations
-# (minutes apart), so a copy made within seconds of the state file is whole; it is checked
-# against the state file again after the copy and retried otherwise. Exits when all are kept.
+# (minutes apart, each written whole under a temporary name and renamed), so a copy made
+# within seconds of the state file is whole; the state file is read again after the copy, and
+# if the run moved on meanwhile that iteration is given up (said on stderr), not retried.
+# Exits when every iteration is kept or passed.
 set -euo pipefail
 [ $# -ge 2 ] || { echo "usage: $0 RUN N [N ...]" >&2; exit 2; }
 RUN=${1%/}; shift
