@@ -223,15 +223,20 @@ pub fn expert(meta: &PolicyMeta, env: &SimConfig, out: &Path) -> Sidecar {
             match meta.gait_clock {
                 None => String::new(),
                 Some(c) if c.is_fixed() => format!(
-                    "feed gait_clock = (sin 2πφ, cos 2πφ) with φ = (k · {} / {}) mod 1 after k \
+                    "feed gait_clock = {} with φ = (k · {} / {}) mod 1 after k \
                      steps of the episode (0 at its first), ",
-                    c.dt_s, c.period_s
+                    clock_law(c.input_scale),
+                    c.dt_s,
+                    c.period_s
                 ),
                 Some(c) => format!(
-                    "feed gait_clock = (sin 2πφ, cos 2πφ) with φ = 0 at the episode's first \
+                    "feed gait_clock = {} with φ = 0 at the episode's first \
                      step and, after each step, φ ← (φ + {} · (1 / {} + {} · hypot(vx, vy))) \
                      mod 1 with (vx, vy) the command of the observation that step acted on, ",
-                    c.dt_s, c.period_s, c.hz_per_mps
+                    clock_law(c.input_scale),
+                    c.dt_s,
+                    c.period_s,
+                    c.hz_per_mps
                 ),
             }
         ),
@@ -243,6 +248,15 @@ pub fn expert(meta: &PolicyMeta, env: &SimConfig, out: &Path) -> Sidecar {
 pub enum DpGraph {
     Denoiser,
     OneStep,
+}
+
+/// What the clock input is, for a clock input scaled by `scale` (a run that faded its clock).
+fn clock_law(scale: f64) -> String {
+    if scale == 1.0 {
+        "(sin 2πφ, cos 2πφ)".into()
+    } else {
+        format!("{scale} · (sin 2πφ, cos 2πφ)")
+    }
 }
 
 fn spelled<T: Serialize>(v: &T) -> String {

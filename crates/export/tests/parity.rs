@@ -223,6 +223,18 @@ fn an_actor_with_a_gait_clock_matches_drdp_in_tract() {
         usage.contains("hypot(vx, vy)") && usage.contains("0.75"),
         "{usage}"
     );
+    assert!(!usage.contains("0.25 ·"), "{usage}");
+    // A clock a run faded out: the sidecar says what the input is multiplied by.
+    let faded = drdp_sim::GaitClock {
+        input_scale: 0.25,
+        ..fast
+    };
+    let side = small_actor_matches_in_tract("clock-faded", 1, Some(faded));
+    let usage = side["usage"].as_str().unwrap();
+    assert!(
+        usage.contains("gait_clock = 0.25 · (sin 2πφ, cos 2πφ)"),
+        "{usage}"
+    );
 }
 
 /// Exports a small random actor taking `frames` observations (and `clock`), checks tract's

@@ -554,10 +554,13 @@ impl ExpertConfig {
                 );
             }
             let stage = self.env_at(c.from_iteration)?;
-            if stage.gait_clock() != self.env.gait_clock() {
+            // Only its input scale may change (`rewards.gait_clock_input_scale`: a clock faded
+            // out); the phase law is the actor's input and stays.
+            let unscaled = |c: Option<drdp_sim::GaitClock>| c.map(|c| c.unscaled());
+            if unscaled(stage.gait_clock()) != unscaled(self.env.gait_clock()) {
                 return bad(
                     "curriculum.env.rewards.gait_clock_period_s",
-                    "the gait clock is part of the actor's input and cannot change during a run; set it in [env.rewards]",
+                    "the gait clock is part of the actor's input and cannot change during a run (a stage may fade it with rewards.gait_clock_input_scale); set it in [env.rewards]",
                 );
             }
         }

@@ -32,7 +32,8 @@ pub struct PolicyMeta {
         skip_serializing_if = "crate::history::is_one_frame"
     )]
     pub obs_history: usize,
-    /// The gait clock the actor takes after its observations (absent: none).
+    /// The gait clock the actor takes after its observations (absent: none), with the input
+    /// scale it was trained under when it was saved (a stage can fade the clock).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gait_clock: Option<drdp_sim::GaitClock>,
 }
@@ -179,7 +180,7 @@ impl BatchPolicy for ExpertPolicy {
                 let clock = self
                     .steps
                     .iter()
-                    .flat_map(|&(_, phase)| drdp_sim::gait_clock::features(phase))
+                    .flat_map(|&(_, phase)| c.features(phase))
                     .collect();
                 let cmd = drdp_sim::ObsLayout::COMMAND.start;
                 for ((k, phase), o) in self.steps.iter_mut().zip(obs.chunks(OBS_DIM)) {

@@ -868,7 +868,8 @@ impl Runner {
             iteration: self.iteration,
             env_steps: self.env_steps,
             obs_history: self.cfg.ppo.obs_history,
-            gait_clock: self.cfg.env.gait_clock(),
+            // The envs' clock: the stage this policy was trained under may scale its input.
+            gait_clock: self.venv.env(0).shared().cfg.gait_clock(),
         };
         ExpertPolicy::export(dir, actor, &meta, &self.venv.env(0).shared().cfg)?;
         Ok(())

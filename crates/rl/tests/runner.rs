@@ -712,3 +712,48 @@ fn clock_actor_resumes_exactly_and_sees_the_clock_of_its_step() {
     std::fs::remove_dir_all(&a).ok();
     std::fs::remove_dir_all(&b).ok();
 }
+
+/// A stage that fades the gait clock out (`rewards.gait_clock_input_scale = 0` from
+/// checkpoint 2): the run resumes exactly across it, each saved policy carries the scale it
+/// was trained under (1 in the snapshot at 2, 0 at the end), and the faded actor is fed a
+/// zero clock whatever the phase.
+#[test]
+fn a_faded_clock_is_saved_with_its_scale_and_fed_as_zeros() {
+    let mut cfg = tiny();
+    cfg.env.rewards.gait_clock_period_s = Some(0.4);
+    cfg.env.rewards.gait_contact = 0.3;
+    cfg.runner.keep_snapshots = true;
+    cfg.curriculum = toml::from_str::<ExpertConfig>(
+        r#"
+        [[curriculum]]
+        from_iteration = 2
+        env.rewards.gait_contact = 0.0
+        env.rewards.gait_clock_input_scale = 0.0
+        "#,
+    )
+    .unwrap()
+    .curriculum;
+    cfg.validate().unwrap();
+    let (a, b, r) = straight_and_resumed(&cfg, "faded-clock");
+    let scale = |d: PathBuf| {
+        ExpertPolicy::load(&d)
+            .unwrap()
+            .meta
+            .gait_clock
+            .expect("the policy keeps its clock")
+            .input_scale
+    };
+    assert_eq!(scale(a.join("snapshots/it-00002/policy")), 1.0);
+    assert_eq!(scale(a.join("policy")), 0.0);
+
+    let mut p = ExpertPolicy::load(&b).unwrap();
+    let obs: Vec<f32> = (0..OBS_DIM).map(|i| (i % 7) as f32 / 3.0 - 1.0).collect();
+    let row: Vec<f32> = obs.iter().copied().chain([0.0, 0.0]).collect();
+    let mut got = vec![0.0f32; drdp_sim::ACTION_DIM];
+    for step in 0..4 {
+        p.act(&obs, &[], &mut got);
+        assert_eq!(got, r.mean_actions(&row), "step {step}");
+    }
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
+}

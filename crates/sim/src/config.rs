@@ -223,6 +223,7 @@ impl SimConfig {
                 period_s,
                 dt_s: self.control.policy_dt_s(),
                 hz_per_mps: self.rewards.gait_clock_hz_per_mps,
+                input_scale: self.rewards.gait_clock_input_scale,
             })
     }
 
@@ -720,6 +721,12 @@ pub struct RewardConfig {
     /// walk to ~0.9 m/s). Default 0, not written: a fixed clock. Needs `gait_clock_period_s`.
     #[serde(skip_serializing_if = "is_default")]
     pub gait_clock_hz_per_mps: f64,
+    /// What the actor's clock input is multiplied by, in [0, 1] (`GaitClock::input_scale`):
+    /// a curriculum stage can fade the clock out, the clock as a scaffold the actor learns to
+    /// step with and then does without (run AY). The phase and the rewards are unchanged.
+    /// Default 1, not written. Needs `gait_clock_period_s`.
+    #[serde(skip_serializing_if = "is_unit_scale")]
+    pub gait_clock_input_scale: f64,
     /// The part of each leg's cycle it should stand (unitree_rl_gym: 0.55; both feet stand
     /// for 2 · (fraction − 0.5) of the cycle).
     #[serde(skip_serializing_if = "is_default_stance")]
@@ -743,6 +750,10 @@ fn is_default_swing(x: &f64) -> bool {
 }
 
 const UNITREE_STANCE_FRACTION: f64 = 0.55;
+
+fn is_unit_scale(x: &f64) -> bool {
+    *x == 1.0
+}
 
 fn is_default_stance(x: &f64) -> bool {
     *x == UNITREE_STANCE_FRACTION
@@ -777,6 +788,7 @@ impl Default for RewardConfig {
             gait_contact: 0.0,
             gait_clock_period_s: None,
             gait_clock_hz_per_mps: 0.0,
+            gait_clock_input_scale: 1.0,
             gait_stance_fraction: UNITREE_STANCE_FRACTION,
             gait_joint_reference: 0.0,
             gait_swing_amplitude_rad: HUMANOID_GYM_SWING_RAD,
@@ -814,6 +826,21 @@ impl RewardConfig {
             "rewards.gait_swing_amplitude_rad",
             self.gait_swing_amplitude_rad,
         )?;
+        if !(0.0..=1.0).contains(&self.gait_clock_input_scale) {
+            return Err(config_err(
+                "rewards.gait_clock_input_scale",
+                format!(
+                    "must lie in [0, 1] (1: the clock as it is, 0: none), got {}",
+                    self.gait_clock_input_scale
+                ),
+            ));
+        }
+        if self.gait_clock_period_s.is_none() && self.gait_clock_input_scale != 1.0 {
+            return Err(config_err(
+                "rewards.gait_clock_input_scale",
+                "needs the gait clock: set rewards.gait_clock_period_s or leave this key out",
+            ));
+        }
         if !(self.gait_stance_fraction > 0.0 && self.gait_stance_fraction < 1.0) {
             return Err(config_err(
                 "rewards.gait_stance_fraction",
@@ -1434,6 +1461,36 @@ mod tests {
             e.contains("rewards.gait_clock_hz_per_mps") && e.contains("gait_clock_period_s"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn the_clock_input_scale_is_written_only_when_set_and_checked() {
+        let on = check_late_key(
+            &["gait_clock_input_scale"],
+            "[rewards]\ngait_clock_period_s = 0.4\ngait_clock_input_scale = 0.33\n",
+        );
+        let clock = on.gait_clock().unwrap();
+        assert_eq!(clock.input_scale, 0.33);
+        assert_eq!(clock.unscaled().input_scale, 1.0);
+        for (text, needle) in [
+            (
+                "gait_clock_period_s = 0.4\ngait_clock_input_scale = 1.5",
+                "[0, 1]",
+            ),
+            (
+                "gait_clock_period_s = 0.4\ngait_clock_input_scale = -0.1",
+                "[0, 1]",
+            ),
+            ("gait_clock_input_scale = 0.5", "gait_clock_period_s"),
+        ] {
+            let e = SimConfig::from_toml_str(&format!("[rewards]\n{text}\n"), Path::new("x.toml"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("rewards.gait_clock_input_scale") && e.contains(needle),
+                "{e}"
+            );
+        }
     }
 
     #[test]

@@ -818,10 +818,10 @@ impl H1Env {
     pub fn step_in_episode(&self) -> u32 {
         self.step
     }
-    /// The gait clock's features for the current state, when the config has a clock.
+    /// The actor's gait-clock input for the current state (scaled by the clock's
+    /// `input_scale`), when the config has a clock.
     pub fn gait_clock_features(&self) -> Option<[f32; crate::gait_clock::CLOCK_DIM]> {
-        self.gait_clock
-            .map(|_| crate::gait_clock::features(self.clock_phase))
+        self.gait_clock.map(|c| c.features(self.clock_phase))
     }
     pub fn command(&self) -> [f64; 3] {
         self.command

@@ -20,6 +20,13 @@
 //! walker's cadence rises with speed (Walk These Ways commands its gait frequency outright):
 //! the phase is then integrated step by step, φ ← (φ + dt · f(‖v̂_xy‖)) mod 1, since commands
 //! change within an episode.
+//!
+//! The clock can also be a scaffold that a run takes away (`input_scale`, staged by
+//! `rewards.gait_clock_input_scale`): the actor sees s · (sin 2πφ, cos 2πφ), so at s = 0 it
+//! times its steps from what it senses alone. Why: a clock gait keeps following the clock it
+//! sees after the contact term is gone (runs ANc, AQ: cadence unchanged), and on uneven ground
+//! that feed-forward timing costs it 0.07–0.1 m/s of tracking against clockless experts
+//! (BENCHMARKS "Session 27").
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
@@ -37,6 +44,18 @@ pub struct GaitClock {
     /// 0 (the default, not written): a fixed clock.
     #[serde(default, skip_serializing_if = "crate::config::is_default")]
     pub hz_per_mps: f64,
+    /// What the actor's clock input is multiplied by, in [0, 1]; 1 (the default, not
+    /// written): the clock as it is. The phase, and what the rewards pay, do not change.
+    #[serde(default = "unit", skip_serializing_if = "is_unit")]
+    pub input_scale: f64,
+}
+
+fn unit() -> f64 {
+    1.0
+}
+
+fn is_unit(x: &f64) -> bool {
+    *x == 1.0
 }
 
 impl GaitClock {
@@ -46,6 +65,22 @@ impl GaitClock {
             period_s,
             dt_s,
             hz_per_mps: 0.0,
+            input_scale: 1.0,
+        }
+    }
+
+    /// The actor's clock input at `phase`: `input_scale` · (sin 2πφ, cos 2πφ).
+    pub fn features(&self, phase: f64) -> [f32; CLOCK_DIM] {
+        let a = TAU * phase;
+        let s = self.input_scale;
+        [(s * a.sin()) as f32, (s * a.cos()) as f32]
+    }
+
+    /// The same clock with its full input: what the run's clock is, whatever a stage scales.
+    pub fn unscaled(&self) -> Self {
+        GaitClock {
+            input_scale: 1.0,
+            ..*self
         }
     }
 
@@ -84,7 +119,7 @@ pub fn leg_phases(phase: f64) -> [f64; 2] {
     [phase, (phase + 0.5).fract()]
 }
 
-/// (sin 2πφ, cos 2πφ): what the actor sees.
+/// (sin 2πφ, cos 2πφ): what the actor sees of an unscaled clock.
 pub fn features(phase: f64) -> [f32; CLOCK_DIM] {
     let a = TAU * phase;
     [a.sin() as f32, a.cos() as f32]
@@ -135,6 +170,7 @@ mod tests {
             period_s: 0.5,
             dt_s: 0.02,
             hz_per_mps: 1.0,
+            input_scale: 1.0,
         };
         assert!(!c.is_fixed());
         assert!((c.frequency_hz([0.0, 0.0]) - 2.0).abs() < 1e-12);
@@ -164,5 +200,36 @@ mod tests {
         };
         let back: GaitClock = serde_json::from_str(&serde_json::to_string(&fast).unwrap()).unwrap();
         assert_eq!(back, fast);
+    }
+
+    #[test]
+    fn a_scaled_clock_shrinks_the_input_only() {
+        let full = GaitClock::fixed(0.4, 0.02);
+        let faded = GaitClock {
+            input_scale: 0.25,
+            ..full
+        };
+        for phase in [0.0, 0.1, 0.375, 0.9] {
+            let (f, g) = (full.features(phase), faded.features(phase));
+            assert_eq!(
+                f,
+                features(phase),
+                "scale 1 is the plain clock, bit for bit"
+            );
+            assert!((g[0] - 0.25 * f[0]).abs() < 1e-7 && (g[1] - 0.25 * f[1]).abs() < 1e-7);
+        }
+        assert_eq!(
+            faded.next_phase(0.3, 7, [1.0, 0.0]),
+            full.next_phase(0.3, 7, [1.0, 0.0])
+        );
+        assert_eq!(faded.unscaled(), full);
+        let off = GaitClock {
+            input_scale: 0.0,
+            ..full
+        };
+        assert_eq!(off.features(0.3), [0.0, 0.0]);
+        let json = serde_json::to_string(&faded).unwrap();
+        assert!(json.contains("\"input_scale\":0.25"), "{json}");
+        assert_eq!(serde_json::from_str::<GaitClock>(&json).unwrap(), faded);
     }
 }

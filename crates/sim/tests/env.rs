@@ -1073,3 +1073,31 @@ fn a_speed_driven_clock_integrates_the_commands_the_steps_ran_under() {
 fn clock_stance() -> f64 {
     drdp_sim::SimConfig::default().rewards.gait_stance_fraction
 }
+
+/// A faded clock (`rewards.gait_clock_input_scale`) scales only what the actor sees: under
+/// the same seed and actions the env steps, and pays the feet, as with the full clock.
+#[test]
+fn a_faded_clock_scales_the_input_and_nothing_else() {
+    let mut cfg = config(&[]);
+    cfg.rewards.gait_clock_period_s = Some(0.4);
+    cfg.rewards.gait_contact = 0.25;
+    let mut faded_cfg = cfg.clone();
+    faded_cfg.rewards.gait_clock_input_scale = 0.5;
+    let mut full = H1Env::new(shared(cfg), 5, 0);
+    let mut faded = H1Env::new(shared(faded_cfg), 5, 0);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    for step in 1..=30 {
+        let a = jittery_action(&mut rng);
+        let (r, s) = (full.step(&a), faded.step(&a));
+        assert_eq!(r.terms.gait_contact, s.terms.gait_contact, "step {step}");
+        assert_eq!(full.data().qpos(), faded.data().qpos(), "step {step}");
+        let (f, g) = (
+            full.gait_clock_features().unwrap(),
+            faded.gait_clock_features().unwrap(),
+        );
+        assert!(
+            (g[0] - 0.5 * f[0]).abs() < 1e-6 && (g[1] - 0.5 * f[1]).abs() < 1e-6,
+            "step {step}: {f:?} {g:?}"
+        );
+    }
+}
