@@ -723,9 +723,10 @@ pub struct RewardConfig {
     pub gait_clock_hz_per_mps: f64,
     /// What the actor's clock input is multiplied by, in [0, 1] (`GaitClock::input_scale`):
     /// a curriculum stage can fade the clock out, the clock as a scaffold the actor learns to
-    /// step with and then does without (run AY). The phase and the rewards are unchanged.
+    /// step with and then does without (run AY, BENCHMARKS "Session 30": it kept the turn in
+    /// place, and tracked no better). The phase and the rewards are unchanged.
     /// Default 1, not written. Needs `gait_clock_period_s`.
-    #[serde(skip_serializing_if = "is_unit_scale")]
+    #[serde(skip_serializing_if = "crate::gait_clock::is_unit")]
     pub gait_clock_input_scale: f64,
     /// The part of each leg's cycle it should stand (unitree_rl_gym: 0.55; both feet stand
     /// for 2 · (fraction − 0.5) of the cycle).
@@ -750,10 +751,6 @@ fn is_default_swing(x: &f64) -> bool {
 }
 
 const UNITREE_STANCE_FRACTION: f64 = 0.55;
-
-fn is_unit_scale(x: &f64) -> bool {
-    *x == 1.0
-}
 
 fn is_default_stance(x: &f64) -> bool {
     *x == UNITREE_STANCE_FRACTION

@@ -25,8 +25,10 @@
 //! `rewards.gait_clock_input_scale`): the actor sees s · (sin 2πφ, cos 2πφ), so at s = 0 it
 //! times its steps from what it senses alone. Why: a clock gait keeps following the clock it
 //! sees after the contact term is gone (runs ANc, AQ: cadence unchanged), and on uneven ground
-//! that feed-forward timing costs it 0.07–0.1 m/s of tracking against clockless experts
-//! (BENCHMARKS "Session 27").
+//! clock runs track 0.07–0.1 m/s worse than clockless experts (BENCHMARKS "Session 27"), so
+//! the feed-forward timing was the suspect. Run AY (session 30) faded it out from iteration
+//! 1400: the actor kept its turn in place, found its own cadence and walked the command's
+//! pace, but tracked both targets as before — the timing was not the cause.
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
@@ -54,7 +56,7 @@ fn unit() -> f64 {
     1.0
 }
 
-fn is_unit(x: &f64) -> bool {
+pub(crate) fn is_unit(x: &f64) -> bool {
     *x == 1.0
 }
 
