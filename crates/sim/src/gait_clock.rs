@@ -73,9 +73,7 @@ impl GaitClock {
 
     /// The actor's clock input at `phase`: `input_scale` · (sin 2πφ, cos 2πφ).
     pub fn features(&self, phase: f64) -> [f32; CLOCK_DIM] {
-        let a = TAU * phase;
-        let s = self.input_scale;
-        [(s * a.sin()) as f32, (s * a.cos()) as f32]
+        scaled_features(phase, self.input_scale)
     }
 
     /// The same clock with its full input: what the run's clock is, whatever a stage scales.
@@ -123,8 +121,14 @@ pub fn leg_phases(phase: f64) -> [f64; 2] {
 
 /// (sin 2πφ, cos 2πφ): what the actor sees of an unscaled clock.
 pub fn features(phase: f64) -> [f32; CLOCK_DIM] {
+    scaled_features(phase, 1.0)
+}
+
+/// s · (sin 2πφ, cos 2πφ), scaled before the cast to f32 (at s = 1 the plain clock, bit for
+/// bit).
+fn scaled_features(phase: f64, s: f64) -> [f32; CLOCK_DIM] {
     let a = TAU * phase;
-    [a.sin() as f32, a.cos() as f32]
+    [(s * a.sin()) as f32, (s * a.cos()) as f32]
 }
 
 /// The clock features of the mirrored state: swapping the legs shifts the phase by half a
