@@ -28,8 +28,8 @@ pub struct ExpertConfig {
 /// order on top of `[env]`. A stage starts at a checkpoint (a multiple of
 /// `runner.checkpoint_every`), where every env restarts anyway, so a resumed run meets the
 /// same settings at the same iteration. `control` and `physics` cannot change mid-run.
-/// A stage may also set the exploration-noise cap (`ppo.max_noise_std`); a stage without
-/// one keeps the cap before it.
+/// A stage may also set the exploration-noise cap (`ppo.max_noise_std`) and the task's share
+/// of the AMP reward (`amp.task_lerp`); a stage without one keeps the value before it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CurriculumStage {
@@ -39,6 +39,9 @@ pub struct CurriculumStage {
     /// PPO settings a stage may change.
     #[serde(default, skip_serializing_if = "StagePpo::is_empty")]
     pub ppo: StagePpo,
+    /// AMP settings a stage may change.
+    #[serde(default, skip_serializing_if = "StageAmp::is_empty")]
+    pub amp: StageAmp,
 }
 
 /// The PPO settings a curriculum stage may change (`ppo.max_noise_std = 0.1`).
@@ -52,6 +55,22 @@ pub struct StagePpo {
 impl StagePpo {
     fn is_empty(&self) -> bool {
         self.max_noise_std.is_none()
+    }
+}
+
+/// The AMP settings a curriculum stage may change (`amp.task_lerp = 0.6`): the blend of style
+/// and task reward, which a stage may shift once the prior has shaped the gait. The
+/// discriminator keeps training either way, so its accuracy and the style reward stay logged.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageAmp {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task_lerp: Option<f64>,
+}
+
+impl StageAmp {
+    fn is_empty(&self) -> bool {
+        self.task_lerp.is_none()
     }
 }
 
@@ -408,6 +427,17 @@ impl ExpertConfig {
             .unwrap_or(self.ppo.max_noise_std)
     }
 
+    /// The task's share λ of the AMP reward after checkpoint `iteration`: the last stage at or
+    /// before it that sets one, else `amp.task_lerp`.
+    pub fn task_lerp_at(&self, iteration: usize) -> f64 {
+        self.curriculum
+            .iter()
+            .filter(|s| s.from_iteration <= iteration)
+            .filter_map(|s| s.amp.task_lerp)
+            .last()
+            .unwrap_or(self.amp.task_lerp)
+    }
+
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).expect("ExpertConfig serializes")
     }
@@ -478,8 +508,19 @@ impl ExpertConfig {
             return bad("ppo.obs_history", &m);
         }
         let a = &self.amp;
-        if !(0.0..=1.0).contains(&a.task_lerp) {
-            return bad("amp.task_lerp", "must lie in [0, 1]");
+        let lerps = std::iter::once(("amp.task_lerp", a.task_lerp)).chain(
+            self.curriculum
+                .iter()
+                .filter_map(|c| c.amp.task_lerp)
+                .map(|v| ("curriculum.amp.task_lerp", v)),
+        );
+        for (key, v) in lerps {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(
+                    key,
+                    "must lie in [0, 1] (the task's share of the AMP reward)",
+                );
+            }
         }
         if a.enabled && a.replay_size == 0 {
             return bad("amp.replay_size", "must be ≥ 1");

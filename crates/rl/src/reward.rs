@@ -17,10 +17,11 @@ pub struct RewardMix {
 }
 
 impl RewardMix {
-    pub fn of(cfg: &crate::config::ExpertConfig) -> RewardMix {
+    /// The blend in force after checkpoint `iteration` (a curriculum stage may change λ).
+    pub fn at(cfg: &crate::config::ExpertConfig, iteration: usize) -> RewardMix {
         RewardMix {
             amp: cfg.amp.enabled,
-            task_lerp: cfg.amp.task_lerp as f32,
+            task_lerp: cfg.task_lerp_at(iteration) as f32,
             scale: cfg.ppo.reward_scale as f32,
             only_positive: cfg.ppo.only_positive_rewards,
             gamma: cfg.ppo.gamma as f32,

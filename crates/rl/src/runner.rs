@@ -476,7 +476,7 @@ impl Runner {
     /// `steps_per_env` steps of every env into the storage, then the returns (GAE).
     fn rollout(&mut self) -> RolloutSums {
         let n = self.cfg.ppo.num_envs;
-        let mix = crate::reward::RewardMix::of(&self.cfg);
+        let mix = crate::reward::RewardMix::at(&self.cfg, self.iteration);
         self.storage.clear();
         // Rollout: one libtorch thread, so OpenMP workers do not spin on the env cores.
         tch::set_num_threads(1);

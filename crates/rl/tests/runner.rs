@@ -263,8 +263,8 @@ fn extra_clips_join_the_reference_set_under_their_names() {
 }
 
 /// `tiny` with a curriculum: from checkpoint 2 on, a strong action-rate penalty, commands
-/// only backward and the exploration noise capped at σ 0.3 (it starts at 1); the noise is
-/// correlated in time.
+/// only backward, the exploration noise capped at σ 0.3 (it starts at 1) and the task's share
+/// of the AMP reward raised; the noise is correlated in time.
 fn with_curriculum() -> ExpertConfig {
     let mut c = tiny();
     // AR(1) exploration noise: restarted with the envs, so the resume below stays exact.
@@ -276,6 +276,7 @@ fn with_curriculum() -> ExpertConfig {
         env.rewards.action_rate = -2.0
         env.commands.lin_vel_x_mps = [-1.0, -0.9]
         ppo.max_noise_std = 0.3
+        amp.task_lerp = 0.9
         "#,
     )
     .unwrap()
@@ -296,6 +297,27 @@ fn a_curriculum_stage_begins_at_its_checkpoint_and_resumes_exactly() {
         (cfg.max_noise_std_at(1), cfg.max_noise_std_at(2)),
         (0.0, 0.3)
     );
+    assert_eq!(
+        (
+            cfg.task_lerp_at(1),
+            cfg.task_lerp_at(2),
+            cfg.task_lerp_at(3)
+        ),
+        (cfg.amp.task_lerp, 0.9, 0.9)
+    );
+    let mix = |i| drdp_rl::reward::RewardMix::at(&cfg, i);
+    let terms = drdp_sim::RewardTerms {
+        tracking_lin_vel: 1.0,
+        ..Default::default()
+    };
+    // Style 0, task 1: the step pays λ (times the reward scale) before the stage and after.
+    let paid = |i| mix(i).step(&terms, 0.0) / cfg.ppo.reward_scale as f32;
+    assert!(
+        (paid(1) - cfg.amp.task_lerp as f32).abs() < 1e-6,
+        "{}",
+        paid(1)
+    );
+    assert!((paid(2) - 0.9).abs() < 1e-6, "{}", paid(2));
 
     let a = dir("curriculum-a");
     Runner::new(cfg.clone(), &a, &assets)
@@ -376,6 +398,11 @@ fn a_bad_curriculum_is_a_clear_error() {
     assert!(e.contains("in order"), "{e}");
     let e = err(&|c| c.curriculum[0].ppo.max_noise_std = Some(-0.1));
     assert!(e.contains("curriculum.ppo.max_noise_std"), "{e}");
+    let e = err(&|c| c.curriculum[0].amp.task_lerp = Some(1.5));
+    assert!(
+        e.contains("curriculum.amp.task_lerp") && e.contains("[0, 1]"),
+        "{e}"
+    );
     let e = err(&|c| c.ppo.noise_correlation = 1.0);
     assert!(e.contains("ppo.noise_correlation"), "{e}");
     let e = err(&|c| {
