@@ -225,7 +225,7 @@ pub fn expert(meta: &PolicyMeta, env: &SimConfig, out: &Path) -> Sidecar {
                 Some(c) if c.is_fixed() => format!(
                     "feed gait_clock = {} with φ = (k · {} / {}) mod 1 after k \
                      steps of the episode (0 at its first), ",
-                    clock_law(c.input_scale),
+                    clock_law(&c),
                     c.dt_s,
                     c.period_s
                 ),
@@ -233,7 +233,7 @@ pub fn expert(meta: &PolicyMeta, env: &SimConfig, out: &Path) -> Sidecar {
                     "feed gait_clock = {} with φ = 0 at the episode's first \
                      step and, after each step, φ ← (φ + {} · (1 / {} + {} · hypot(vx, vy))) \
                      mod 1 with (vx, vy) the command of the observation that step acted on, ",
-                    clock_law(c.input_scale),
+                    clock_law(&c),
                     c.dt_s,
                     c.period_s,
                     c.hz_per_mps
@@ -251,11 +251,17 @@ pub enum DpGraph {
 }
 
 /// What the clock input is, for a clock input scaled by `scale` (a run that faded its clock).
-fn clock_law(scale: f64) -> String {
-    if scale == 1.0 {
+fn clock_law(c: &drdp_sim::GaitClock) -> String {
+    let law = if c.input_scale == 1.0 {
         "(sin 2πφ, cos 2πφ)".into()
     } else {
-        format!("{scale} · (sin 2πφ, cos 2πφ)")
+        format!("{} · (sin 2πφ, cos 2πφ)", c.input_scale)
+    };
+    match c.max_speed_mps {
+        None => law,
+        Some(max) => format!(
+            "{law} while the observation's commanded hypot(vx, vy) ≤ {max} m/s, else (0, 0)"
+        ),
     }
 }
 

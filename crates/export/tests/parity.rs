@@ -235,6 +235,17 @@ fn an_actor_with_a_gait_clock_matches_drdp_in_tract() {
         usage.contains("gait_clock = 0.25 · (sin 2πφ, cos 2πφ)"),
         "{usage}"
     );
+    // A clock shown only at slow commands: the sidecar says where it is (0, 0).
+    let gated = drdp_sim::GaitClock {
+        max_speed_mps: Some(0.35),
+        ..fast
+    };
+    let side = small_actor_matches_in_tract("clock-gated", 1, Some(gated));
+    let usage = side["usage"].as_str().unwrap();
+    assert!(
+        usage.contains("hypot(vx, vy) ≤ 0.35 m/s, else (0, 0)"),
+        "{usage}"
+    );
 }
 
 /// Exports a small random actor taking `frames` observations (and `clock`), checks tract's

@@ -177,12 +177,13 @@ impl BatchPolicy for ExpertPolicy {
         }
         let clock: Vec<f32> = match self.meta.gait_clock {
             Some(c) => {
+                let cmd = drdp_sim::ObsLayout::COMMAND.start;
                 let clock = self
                     .steps
                     .iter()
-                    .flat_map(|&(_, phase)| c.features(phase))
+                    .zip(obs.chunks(OBS_DIM))
+                    .flat_map(|(&(_, phase), o)| c.features(phase, [o[cmd], o[cmd + 1]]))
                     .collect();
-                let cmd = drdp_sim::ObsLayout::COMMAND.start;
                 for ((k, phase), o) in self.steps.iter_mut().zip(obs.chunks(OBS_DIM)) {
                     *phase = c.next_phase(*phase, *k, [o[cmd], o[cmd + 1]]);
                     *k += 1;

@@ -784,3 +784,43 @@ fn a_faded_clock_is_saved_with_its_scale_and_fed_as_zeros() {
     std::fs::remove_dir_all(&a).ok();
     std::fs::remove_dir_all(&b).ok();
 }
+
+/// A clock shown only under slow commands (`rewards.gait_clock_max_speed_mps`): the run
+/// resumes exactly, the saved policy keeps the gate, and it is fed the clock of its phase
+/// under a slow observed command and (0, 0) under a fast one, its phase running on.
+#[test]
+fn a_gated_clock_is_saved_with_its_gate_and_hidden_at_speed() {
+    let mut cfg = tiny();
+    cfg.env.rewards.gait_clock_period_s = Some(0.4);
+    cfg.env.rewards.gait_clock_max_speed_mps = Some(0.35);
+    cfg.env.rewards.gait_contact = 0.3;
+    cfg.validate().unwrap();
+    let (a, b, r) = straight_and_resumed(&cfg, "gated-clock");
+    let mut p = ExpertPolicy::load(&b).unwrap();
+    let clock = p.meta.gait_clock.expect("the policy keeps its clock");
+    assert_eq!(clock.max_speed_mps, Some(0.35));
+    let with_command = |vx: f32| -> Vec<f32> {
+        let mut o: Vec<f32> = (0..OBS_DIM).map(|i| (i % 7) as f32 / 3.0 - 1.0).collect();
+        let c = drdp_sim::ObsLayout::COMMAND.start;
+        (o[c], o[c + 1], o[c + 2]) = (vx, 0.0, 0.5);
+        o
+    };
+    let row = |o: &[f32], clock: [f32; 2]| -> Vec<f32> { o.iter().copied().chain(clock).collect() };
+    let mut got = vec![0.0f32; drdp_sim::ACTION_DIM];
+    let (slow, fast) = (with_command(0.0), with_command(1.0));
+    let mut phase = 0.0;
+    for (step, o) in [&slow, &fast, &fast, &slow].into_iter().enumerate() {
+        p.act(o, &[], &mut got);
+        let c = &o[drdp_sim::ObsLayout::COMMAND];
+        let shown = if c[0] == 0.0 {
+            drdp_sim::gait_clock::features(phase)
+        } else {
+            [0.0, 0.0]
+        };
+        assert_eq!(got, r.mean_actions(&row(o, shown)), "step {step}");
+        phase = clock.next_phase(phase, step as u32, [c[0], c[1]]);
+    }
+    assert!(phase > 0.0, "the phase ran on");
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
+}

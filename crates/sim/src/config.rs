@@ -224,6 +224,7 @@ impl SimConfig {
                 dt_s: self.control.policy_dt_s(),
                 hz_per_mps: self.rewards.gait_clock_hz_per_mps,
                 input_scale: self.rewards.gait_clock_input_scale,
+                max_speed_mps: self.rewards.gait_clock_max_speed_mps,
             })
     }
 
@@ -728,6 +729,12 @@ pub struct RewardConfig {
     /// Default 1, not written. Needs `gait_clock_period_s`.
     #[serde(skip_serializing_if = "crate::gait_clock::is_unit")]
     pub gait_clock_input_scale: f64,
+    /// When set (m/s): the clock is shown to the actor, and the contact and joint-reference
+    /// terms pay, only while the commanded planar speed is at most this
+    /// (`GaitClock::max_speed_mps`) — a clock for stepping in place and sidestepping, with the
+    /// walk clockless. Unset (the default, not written): always. Needs `gait_clock_period_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gait_clock_max_speed_mps: Option<f64>,
     /// The part of each leg's cycle it should stand (unitree_rl_gym: 0.55; both feet stand
     /// for 2 · (fraction − 0.5) of the cycle).
     #[serde(skip_serializing_if = "is_default_stance")]
@@ -786,6 +793,7 @@ impl Default for RewardConfig {
             gait_clock_period_s: None,
             gait_clock_hz_per_mps: 0.0,
             gait_clock_input_scale: 1.0,
+            gait_clock_max_speed_mps: None,
             gait_stance_fraction: UNITREE_STANCE_FRACTION,
             gait_joint_reference: 0.0,
             gait_swing_amplitude_rad: HUMANOID_GYM_SWING_RAD,
@@ -837,6 +845,15 @@ impl RewardConfig {
                 "rewards.gait_clock_input_scale",
                 "needs the gait clock: set rewards.gait_clock_period_s or leave this key out",
             ));
+        }
+        if let Some(max) = self.gait_clock_max_speed_mps {
+            positive("rewards.gait_clock_max_speed_mps", max)?;
+            if self.gait_clock_period_s.is_none() {
+                return Err(config_err(
+                    "rewards.gait_clock_max_speed_mps",
+                    "needs the gait clock: set rewards.gait_clock_period_s or leave this key out",
+                ));
+            }
         }
         if !(self.gait_stance_fraction > 0.0 && self.gait_stance_fraction < 1.0) {
             return Err(config_err(

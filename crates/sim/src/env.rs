@@ -506,8 +506,13 @@ impl H1Env {
             (w.feet_air_time != 0.0 || w.gait_contact != 0.0).then(|| self.feet_touching_ground());
         // The phase of the state the step reached, which the next observation's clock shows
         // too (unitree_rl_gym's order).
+        // A gated clock (`max_speed_mps`) pays nothing under the commands it is hidden at.
+        let command_xy = [self.command[0] as f32, self.command[1] as f32];
+        self.step_gait_contact = 0.0;
+        self.step_gait_reference = 0.0;
         if let Some(phases) = self
             .gait_clock
+            .filter(|c| c.shown(command_xy))
             .map(|_| crate::gait_clock::leg_phases(self.clock_phase))
         {
             if let Some(contact) = contact.filter(|_| w.gait_contact != 0.0) {
@@ -821,7 +826,9 @@ impl H1Env {
     /// The actor's gait-clock input for the current state (scaled by the clock's
     /// `input_scale`), when the config has a clock.
     pub fn gait_clock_features(&self) -> Option<[f32; crate::gait_clock::CLOCK_DIM]> {
-        self.gait_clock.map(|c| c.features(self.clock_phase))
+        let command_xy = [self.command[0] as f32, self.command[1] as f32];
+        self.gait_clock
+            .map(|c| c.features(self.clock_phase, command_xy))
     }
     pub fn command(&self) -> [f64; 3] {
         self.command

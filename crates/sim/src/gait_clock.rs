@@ -29,6 +29,14 @@
 //! the feed-forward timing was the suspect. Run AY (session 30) faded it out from iteration
 //! 1400: the actor kept its turn in place, found its own cadence and walked the command's
 //! pace, but tracked both targets as before — the timing was not the cause.
+//!
+//! Or a clock for stepping in place only (`max_speed_mps`, `rewards.gait_clock_max_speed_mps`):
+//! shown, and paid for, only while the commanded planar speed is at most that; faster commands
+//! see (0, 0) and walk by what the actor senses. Why: the clockless experts walk and track
+//! rough ground within item 3's goals but stand under turn-in-place and sideways commands,
+//! while every clock run turns in place and tracks rough ground — inclines most (session 31's
+//! per-family table) — 0.07–0.1 m/s worse, a penalty that stayed after the clock was faded
+//! out late (run AY). A gated clock keeps the walking gait clockless from the start.
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
@@ -50,6 +58,11 @@ pub struct GaitClock {
     /// written): the clock as it is. The phase, and what the rewards pay, do not change.
     #[serde(default = "unit", skip_serializing_if = "is_unit")]
     pub input_scale: f64,
+    /// When set: the clock is shown (and the contact term pays) only while the commanded
+    /// planar speed ‖(vx, vy)‖ is at most this (m/s); faster commands see (0, 0). The phase
+    /// runs on either way. Unset (the default, not written): always shown.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_speed_mps: Option<f64>,
 }
 
 fn unit() -> f64 {
@@ -68,12 +81,27 @@ impl GaitClock {
             dt_s,
             hz_per_mps: 0.0,
             input_scale: 1.0,
+            max_speed_mps: None,
         }
     }
 
-    /// The actor's clock input at `phase`: `input_scale` · (sin 2πφ, cos 2πφ).
-    pub fn features(&self, phase: f64) -> [f32; CLOCK_DIM] {
-        scaled_features(phase, self.input_scale)
+    /// The actor's clock input at `phase` under the planar command (vx, vy) of the
+    /// observation it goes with: `input_scale` · (sin 2πφ, cos 2πφ), or (0, 0) where the
+    /// clock is not shown at that command.
+    pub fn features(&self, phase: f64, command_xy: [f32; 2]) -> [f32; CLOCK_DIM] {
+        if self.shown(command_xy) {
+            scaled_features(phase, self.input_scale)
+        } else {
+            [0.0; CLOCK_DIM]
+        }
+    }
+
+    /// Whether the actor sees the clock (and the contact term pays) under this planar
+    /// command (f32 as the observation carries it): always, unless `max_speed_mps` is set
+    /// and the commanded speed exceeds it.
+    pub fn shown(&self, command_xy: [f32; 2]) -> bool {
+        self.max_speed_mps
+            .is_none_or(|max| (command_xy[0] as f64).hypot(command_xy[1] as f64) <= max)
     }
 
     /// The same clock with its full input: what the run's clock is, whatever a stage scales.
@@ -177,6 +205,7 @@ mod tests {
             dt_s: 0.02,
             hz_per_mps: 1.0,
             input_scale: 1.0,
+            max_speed_mps: None,
         };
         assert!(!c.is_fixed());
         assert!((c.frequency_hz([0.0, 0.0]) - 2.0).abs() < 1e-12);
@@ -216,7 +245,10 @@ mod tests {
             ..full
         };
         for phase in [0.0, 0.1, 0.375, 0.9] {
-            let (f, g) = (full.features(phase), faded.features(phase));
+            let (f, g) = (
+                full.features(phase, [1.0, 0.0]),
+                faded.features(phase, [1.0, 0.0]),
+            );
             assert_eq!(
                 f,
                 features(phase),
@@ -233,9 +265,39 @@ mod tests {
             input_scale: 0.0,
             ..full
         };
-        assert_eq!(off.features(0.3), [0.0, 0.0]);
+        assert_eq!(off.features(0.3, [0.0, 0.0]), [0.0, 0.0]);
         let json = serde_json::to_string(&faded).unwrap();
         assert!(json.contains("\"input_scale\":0.25"), "{json}");
         assert_eq!(serde_json::from_str::<GaitClock>(&json).unwrap(), faded);
+    }
+
+    #[test]
+    fn a_gated_clock_shows_only_at_slow_commands() {
+        let always = GaitClock::fixed(0.4, 0.02);
+        let gated = GaitClock {
+            max_speed_mps: Some(0.35),
+            ..always
+        };
+        for cmd in [[0.0, 0.0], [0.0, 0.3], [-0.2, 0.2], [0.35, 0.0]] {
+            assert!(gated.shown(cmd), "{cmd:?}");
+            assert_eq!(gated.features(0.1, cmd), always.features(0.1, cmd));
+        }
+        for cmd in [[1.0, 0.0], [-0.5, 0.0], [0.3, 0.3]] {
+            assert!(!gated.shown(cmd) && always.shown(cmd), "{cmd:?}");
+            assert_eq!(gated.features(0.1, cmd), [0.0, 0.0]);
+            assert_ne!(always.features(0.1, cmd), [0.0, 0.0]);
+        }
+        // The phase runs on whatever is shown.
+        assert_eq!(
+            gated.next_phase(0.3, 7, [1.0, 0.0]),
+            always.next_phase(0.3, 7, [1.0, 0.0])
+        );
+        assert_eq!(gated.unscaled(), gated, "the gate is part of the clock");
+        let json = serde_json::to_string(&gated).unwrap();
+        assert!(json.contains("\"max_speed_mps\":0.35"), "{json}");
+        assert_eq!(serde_json::from_str::<GaitClock>(&json).unwrap(), gated);
+        assert!(!serde_json::to_string(&always)
+            .unwrap()
+            .contains("max_speed"));
     }
 }

@@ -1101,3 +1101,58 @@ fn a_faded_clock_scales_the_input_and_nothing_else() {
         );
     }
 }
+
+/// A gated clock (`rewards.gait_clock_max_speed_mps`) is the plain clock under slow commands
+/// and hidden — (0, 0) to the actor, nothing paid — under faster ones; the physics and the
+/// phase do not change. Commands resampled every 0.2 s over 0–1 m/s land on both sides.
+#[test]
+fn a_gated_clock_shows_and_pays_only_under_slow_commands() {
+    let mut cfg = config(&[]);
+    cfg.rewards.gait_clock_period_s = Some(0.4);
+    cfg.rewards.gait_clock_hz_per_mps = 0.8;
+    cfg.rewards.gait_contact = 0.25;
+    cfg.commands.standing_fraction = 0.0;
+    cfg.commands.resample_interval_s = 0.2;
+    cfg.commands.lin_vel_x_mps = Range::new(0.0, 1.0);
+    cfg.commands.lin_vel_y_mps = Range::new(0.0, 0.0);
+    let mut gated_cfg = cfg.clone();
+    gated_cfg.rewards.gait_clock_max_speed_mps = Some(0.35);
+    gated_cfg.validate().unwrap();
+    let mut always = H1Env::new(shared(cfg), 5, 0);
+    let mut gated = H1Env::new(shared(gated_cfg), 5, 0);
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let (mut hidden, mut shown, mut withheld) = (0, 0, 0.0f32);
+    for step in 1..=80 {
+        let a = jittery_action(&mut rng);
+        let (r, g) = (always.step(&a), gated.step(&a));
+        assert!(!r.done(), "ended at step {step}");
+        assert_eq!(always.data().qpos(), gated.data().qpos(), "step {step}");
+        let c = gated.command();
+        if c[0].hypot(c[1]) <= 0.35 {
+            shown += 1;
+            assert_eq!(g.terms.gait_contact, r.terms.gait_contact, "step {step}");
+            assert_eq!(gated.gait_clock_features(), always.gait_clock_features());
+        } else {
+            hidden += 1;
+            assert_eq!(g.terms.gait_contact, 0.0, "step {step}");
+            assert_eq!(gated.gait_clock_features(), Some([0.0, 0.0]));
+            withheld += r.terms.gait_contact;
+        }
+    }
+    assert!(hidden > 5 && shown > 5, "{hidden} hidden, {shown} shown");
+    assert!(
+        withheld > 0.0,
+        "the always-on clock paid where the gated one did not"
+    );
+    let mut bad = SimConfig::default();
+    bad.rewards.gait_clock_max_speed_mps = Some(0.3);
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("gait_clock_max_speed_mps") && e.contains("gait_clock_period_s"),
+        "{e}"
+    );
+    bad.rewards.gait_clock_period_s = Some(0.4);
+    bad.rewards.gait_clock_max_speed_mps = Some(-1.0);
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("gait_clock_max_speed_mps"), "{e}");
+}
