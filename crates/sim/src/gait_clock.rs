@@ -36,7 +36,9 @@
 //! rough ground within item 3's goals but stand under turn-in-place and sideways commands,
 //! while every clock run turns in place and tracks rough ground — inclines most (session 31's
 //! per-family table) — 0.07–0.1 m/s worse, a penalty that stayed after the clock was faded
-//! out late (run AY). A gated clock keeps the walking gait clockless from the start.
+//! out late (run AY). A gated clock keeps the walking gait clockless from the start. Measured
+//! (run BD, session 31): it sidesteps without turning, but turns in place weakly and its walk
+//! came slower than the clockless run's (flat 0.208, randomized 0.247 m/s at 2100 iterations).
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
