@@ -250,7 +250,8 @@ pub enum DpGraph {
     OneStep,
 }
 
-/// What the clock input is, for a clock input scaled by `scale` (a run that faded its clock).
+/// What the clock input is: scaled by `input_scale` (a run that faded its clock), and (0, 0)
+/// above `max_speed_mps` (a clock for slow commands only).
 fn clock_law(c: &drdp_sim::GaitClock) -> String {
     let law = if c.input_scale == 1.0 {
         "(sin 2πφ, cos 2πφ)".into()

@@ -505,8 +505,8 @@ impl H1Env {
         let contact =
             (w.feet_air_time != 0.0 || w.gait_contact != 0.0).then(|| self.feet_touching_ground());
         // The phase of the state the step reached, which the next observation's clock shows
-        // too (unitree_rl_gym's order).
-        // A gated clock (`max_speed_mps`) pays nothing under the commands it is hidden at.
+        // too (unitree_rl_gym's order); a gated clock (`max_speed_mps`) pays nothing under
+        // the commands it is hidden at, as the next observation shows it (0, 0) there.
         let command_xy = [self.command[0] as f32, self.command[1] as f32];
         self.step_gait_contact = 0.0;
         self.step_gait_reference = 0.0;
@@ -824,7 +824,8 @@ impl H1Env {
         self.step
     }
     /// The actor's gait-clock input for the current state (scaled by the clock's
-    /// `input_scale`), when the config has a clock.
+    /// `input_scale`; (0, 0) under a command a gated clock hides at), when the config has a
+    /// clock.
     pub fn gait_clock_features(&self) -> Option<[f32; crate::gait_clock::CLOCK_DIM]> {
         let command_xy = [self.command[0] as f32, self.command[1] as f32];
         self.gait_clock
