@@ -7,16 +7,8 @@
 #   scripts/terrain-family-bench.sh [DRDP_BINARY] [ROUNDS] [ENVS]
 set -euo pipefail
 BIN=${1:-target/release/drdp}; ROUNDS=${2:-3}; ENVS=${3:-50}
-FAMILIES=(flat bumps slopes stairs_up stairs_down obstacles waves)
-only() { # only F1=W1 F2=W2 …: --set flags giving those families their weights, the rest 0
-  local f w out=()
-  for f in "${FAMILIES[@]}"; do
-    w=0.0
-    for kv in "$@"; do [[ ${kv%%=*} == "$f" ]] && w=${kv#*=}; done
-    out+=(--set "randomization.terrain.mix.$f=$w")
-  done
-  echo "${out[@]}"
-}
+# shellcheck source=scripts/terrain-mix.sh
+source "$(dirname "$0")/terrain-mix.sh"
 names=(default flat-field stairs plane)
 args=("--target randomized" "--target randomized $(only flat=1.0)"
   "--target randomized $(only stairs_up=0.5 stairs_down=0.5)"

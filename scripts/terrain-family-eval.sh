@@ -9,18 +9,15 @@
 set -euo pipefail
 [ $# -ge 3 ] || { echo "usage: $0 DRDP_BINARY ENVS EXPERT_DIR..." >&2; exit 2; }
 BIN=$1; ENVS=$2; shift 2
-FAMILIES=(flat bumps slopes stairs_up stairs_down obstacles waves)
+# shellcheck source=scripts/terrain-mix.sh
+source "$(dirname "$0")/terrain-mix.sh"
 OFF=(--set randomization.dynamics.enabled=false --set randomization.perturbations.enabled=false
   --set randomization.scale.enabled=false --set randomization.init_state.enabled=false)
 header="| family |"; rule="|---|"
 for e in "$@"; do header="$header $e |"; rule="$rule---|"; done
 echo "$header"; echo "$rule"
 for fam in "${FAMILIES[@]}"; do
-  mix=()
-  for f in "${FAMILIES[@]}"; do
-    w=0; [ "$f" = "$fam" ] && w=1
-    mix+=(--set "randomization.terrain.mix.$f=$w")
-  done
+  read -r -a mix <<<"$(only "$fam=1.0")"
   row="| $fam |"
   for e in "$@"; do
     cell=$("$BIN" expert eval --checkpoint "$e" --target randomized --envs "$ENVS" --seed 0 \

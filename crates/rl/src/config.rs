@@ -419,23 +419,45 @@ impl ExpertConfig {
     /// The exploration-noise cap in force after checkpoint `iteration` (0: none): the last
     /// stage at or before it that sets one, else `ppo.max_noise_std`.
     pub fn max_noise_std_at(&self, iteration: usize) -> f64 {
-        self.curriculum
-            .iter()
-            .filter(|s| s.from_iteration <= iteration)
-            .filter_map(|s| s.ppo.max_noise_std)
-            .last()
-            .unwrap_or(self.ppo.max_noise_std)
+        self.staged_at(iteration, self.ppo.max_noise_std, |s| s.ppo.max_noise_std)
     }
 
     /// The task's share λ of the AMP reward after checkpoint `iteration`: the last stage at or
     /// before it that sets one, else `amp.task_lerp`.
     pub fn task_lerp_at(&self, iteration: usize) -> f64 {
+        self.staged_at(iteration, self.amp.task_lerp, |s| s.amp.task_lerp)
+    }
+
+    /// A non-env setting a stage may change, after checkpoint `iteration`: the last stage at
+    /// or before it that sets it (`pick`), else `base`.
+    fn staged_at(
+        &self,
+        iteration: usize,
+        base: f64,
+        pick: impl Fn(&CurriculumStage) -> Option<f64>,
+    ) -> f64 {
         self.curriculum
             .iter()
             .filter(|s| s.from_iteration <= iteration)
-            .filter_map(|s| s.amp.task_lerp)
+            .filter_map(pick)
             .last()
-            .unwrap_or(self.amp.task_lerp)
+            .unwrap_or(base)
+    }
+
+    /// Such a setting's base value and every stage's, each with the key that names it in an
+    /// error (`key`, and `curriculum.key` for a stage's).
+    fn staged_values<'a>(
+        &'a self,
+        key: &'static str,
+        base: f64,
+        pick: impl Fn(&CurriculumStage) -> Option<f64> + 'a,
+    ) -> impl Iterator<Item = (String, f64)> + 'a {
+        std::iter::once((key.to_string(), base)).chain(
+            self.curriculum
+                .iter()
+                .filter_map(pick)
+                .map(move |v| (format!("curriculum.{key}"), v)),
+        )
     }
 
     pub fn to_toml(&self) -> String {
@@ -484,15 +506,11 @@ impl ExpertConfig {
                 "must lie in [0, 1) (0: white noise)",
             );
         }
-        let caps = std::iter::once(("ppo.max_noise_std", p.max_noise_std)).chain(
-            self.curriculum
-                .iter()
-                .filter_map(|c| c.ppo.max_noise_std)
-                .map(|v| ("curriculum.ppo.max_noise_std", v)),
-        );
-        for (key, v) in caps {
+        for (key, v) in self.staged_values("ppo.max_noise_std", p.max_noise_std, |c| {
+            c.ppo.max_noise_std
+        }) {
             if !(v >= 0.0 && v.is_finite()) {
-                return bad(key, "must be ≥ 0 (0: no cap on the exploration noise)");
+                return bad(&key, "must be ≥ 0 (0: no cap on the exploration noise)");
             }
         }
         if p.hidden.is_empty() || p.hidden.iter().any(|&h| h <= 0) {
@@ -508,16 +526,10 @@ impl ExpertConfig {
             return bad("ppo.obs_history", &m);
         }
         let a = &self.amp;
-        let lerps = std::iter::once(("amp.task_lerp", a.task_lerp)).chain(
-            self.curriculum
-                .iter()
-                .filter_map(|c| c.amp.task_lerp)
-                .map(|v| ("curriculum.amp.task_lerp", v)),
-        );
-        for (key, v) in lerps {
+        for (key, v) in self.staged_values("amp.task_lerp", a.task_lerp, |c| c.amp.task_lerp) {
             if !(0.0..=1.0).contains(&v) {
                 return bad(
-                    key,
+                    &key,
                     "must lie in [0, 1] (the task's share of the AMP reward)",
                 );
             }

@@ -178,14 +178,12 @@ impl BatchPolicy for ExpertPolicy {
         let clock: Vec<f32> = match self.meta.gait_clock {
             Some(c) => {
                 let cmd = drdp_sim::ObsLayout::COMMAND.start;
-                let clock = self
-                    .steps
-                    .iter()
-                    .zip(obs.chunks(OBS_DIM))
-                    .flat_map(|(&(_, phase), o)| c.features(phase, [o[cmd], o[cmd + 1]]))
-                    .collect();
+                let mut clock = Vec::with_capacity(b * drdp_sim::gait_clock::CLOCK_DIM);
+                // This step's clock, then the phase the next step will show.
                 for ((k, phase), o) in self.steps.iter_mut().zip(obs.chunks(OBS_DIM)) {
-                    *phase = c.next_phase(*phase, *k, [o[cmd], o[cmd + 1]]);
+                    let xy = [o[cmd], o[cmd + 1]];
+                    clock.extend(c.features(*phase, xy));
+                    *phase = c.next_phase(*phase, *k, xy);
                     *k += 1;
                 }
                 clock

@@ -814,17 +814,32 @@ impl RewardConfig {
         if let Some(period) = self.gait_clock_period_s {
             positive("rewards.gait_clock_period_s", period)?;
         } else if let Some(key) = [
-            ("rewards.gait_contact", self.gait_contact),
-            ("rewards.gait_joint_reference", self.gait_joint_reference),
-            ("rewards.gait_clock_hz_per_mps", self.gait_clock_hz_per_mps),
+            ("rewards.gait_contact", self.gait_contact != 0.0),
+            (
+                "rewards.gait_joint_reference",
+                self.gait_joint_reference != 0.0,
+            ),
+            (
+                "rewards.gait_clock_hz_per_mps",
+                self.gait_clock_hz_per_mps != 0.0,
+            ),
+            (
+                "rewards.gait_clock_input_scale",
+                self.gait_clock_input_scale != 1.0,
+            ),
+            (
+                "rewards.gait_clock_max_speed_mps",
+                self.gait_clock_max_speed_mps.is_some(),
+            ),
         ]
         .iter()
-        .find(|(_, w)| *w != 0.0)
+        .find(|(_, set)| *set)
         .map(|(k, _)| k)
         {
+            // Every clock key set away from its default needs the clock itself.
             return Err(config_err(
                 *key,
-                "needs the gait clock: set rewards.gait_clock_period_s (e.g. 0.36, the cadence the runs step at) or this key to 0",
+                "needs the gait clock: set rewards.gait_clock_period_s (e.g. 0.36, the cadence the runs step at) or leave this key at its default",
             ));
         }
         non_negative(
@@ -840,20 +855,8 @@ impl RewardConfig {
                 ),
             ));
         }
-        if self.gait_clock_period_s.is_none() && self.gait_clock_input_scale != 1.0 {
-            return Err(config_err(
-                "rewards.gait_clock_input_scale",
-                "needs the gait clock: set rewards.gait_clock_period_s or leave this key out",
-            ));
-        }
         if let Some(max) = self.gait_clock_max_speed_mps {
             positive("rewards.gait_clock_max_speed_mps", max)?;
-            if self.gait_clock_period_s.is_none() {
-                return Err(config_err(
-                    "rewards.gait_clock_max_speed_mps",
-                    "needs the gait clock: set rewards.gait_clock_period_s or leave this key out",
-                ));
-            }
         }
         if !(self.gait_stance_fraction > 0.0 && self.gait_stance_fraction < 1.0) {
             return Err(config_err(

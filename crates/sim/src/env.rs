@@ -477,8 +477,7 @@ impl H1Env {
         }
         if let Some(c) = self.gait_clock {
             // Under the command the step ran with (the one its observation showed).
-            let xy = [self.command[0] as f32, self.command[1] as f32];
-            self.clock_phase = c.next_phase(self.clock_phase, self.step, xy);
+            self.clock_phase = c.next_phase(self.clock_phase, self.step, self.command_xy());
         }
         self.step += 1;
 
@@ -507,7 +506,7 @@ impl H1Env {
         // The phase of the state the step reached, which the next observation's clock shows
         // too (unitree_rl_gym's order); a gated clock (`max_speed_mps`) pays nothing under
         // the commands it is hidden at, as the next observation shows it (0, 0) there.
-        let command_xy = [self.command[0] as f32, self.command[1] as f32];
+        let command_xy = self.command_xy();
         self.step_gait_contact = 0.0;
         self.step_gait_reference = 0.0;
         if let Some(phases) = self
@@ -827,9 +826,14 @@ impl H1Env {
     /// `input_scale`; (0, 0) under a command a gated clock hides at), when the config has a
     /// clock.
     pub fn gait_clock_features(&self) -> Option<[f32; crate::gait_clock::CLOCK_DIM]> {
-        let command_xy = [self.command[0] as f32, self.command[1] as f32];
         self.gait_clock
-            .map(|c| c.features(self.clock_phase, command_xy))
+            .map(|c| c.features(self.clock_phase, self.command_xy()))
+    }
+
+    /// The planar command (vx, vy) as the observation carries it (f32), which the gait clock
+    /// reads, so the env and a saved policy gate and advance it alike.
+    fn command_xy(&self) -> [f32; 2] {
+        [self.command[0] as f32, self.command[1] as f32]
     }
     pub fn command(&self) -> [f64; 3] {
         self.command

@@ -103,7 +103,7 @@ impl GaitClock {
     /// and the commanded speed exceeds it.
     pub fn shown(&self, command_xy: [f32; 2]) -> bool {
         self.max_speed_mps
-            .is_none_or(|max| (command_xy[0] as f64).hypot(command_xy[1] as f64) <= max)
+            .is_none_or(|max| planar_speed(command_xy) <= max)
     }
 
     /// The same clock with its full input: what the run's clock is, whatever a stage scales.
@@ -122,8 +122,7 @@ impl GaitClock {
     /// Cycles per second under a planar command (vx, vy) as the observation carries it
     /// (f32, so that the env and a policy reading its observations advance alike).
     pub fn frequency_hz(&self, command_xy: [f32; 2]) -> f64 {
-        let speed = (command_xy[0] as f64).hypot(command_xy[1] as f64);
-        1.0 / self.period_s + self.hz_per_mps * speed
+        1.0 / self.period_s + self.hz_per_mps * planar_speed(command_xy)
     }
 
     /// The phase after `step` control steps at a zero planar command (any command, for a
@@ -142,6 +141,12 @@ impl GaitClock {
             (phase + self.dt_s * self.frequency_hz(command_xy)).fract()
         }
     }
+}
+
+/// ‖(vx, vy)‖ of a command as the observation carries it (f32), in f64: what the speed-driven
+/// rate and the gate both read, so the env and a policy reading its observations agree.
+fn planar_speed(command_xy: [f32; 2]) -> f64 {
+    (command_xy[0] as f64).hypot(command_xy[1] as f64)
 }
 
 /// Each leg's phase (left, right) at clock phase `phase`: the right leg half a cycle behind.
