@@ -182,6 +182,10 @@ pub struct RankArgs {
     /// The expert config whose `[rank]` --best uses (default: RUN/config.toml).
     #[arg(long, requires = "best")]
     pub(crate) config: Option<PathBuf>,
+    /// Rank only the snapshots from this iteration on (default: all; with --best, the
+    /// config's `rank.from_iteration`).
+    #[arg(long)]
+    pub(crate) from_iteration: Option<usize>,
 }
 
 pub fn run(cmd: ExpertCommand) -> Result<()> {

@@ -78,8 +78,9 @@ pub fn best_snapshot(results: &[Vec<&EvalResult>], min_success: f64) -> Option<u
     }
 }
 
-/// The snapshot folders of `run` (`snapshots/it-NNNNN/` with a policy), in order.
-fn snapshots(run: &Path) -> Result<Vec<String>> {
+/// The snapshot folders of `run` (`snapshots/it-NNNNN/` with a policy) from iteration `from`
+/// on, in order.
+fn snapshots(run: &Path, from: usize) -> Result<Vec<String>> {
     let dir = run.join("snapshots");
     let mut snaps: Vec<String> = std::fs::read_dir(&dir)
         .with_context(|| {
@@ -91,12 +92,16 @@ fn snapshots(run: &Path) -> Result<Vec<String>> {
         .filter_map(|e| e.ok())
         .filter(|e| e.path().join("policy").is_dir())
         .filter_map(|e| e.file_name().into_string().ok())
-        .filter(|n| n.starts_with("it-"))
+        .filter(|n| {
+            n.strip_prefix("it-")
+                .and_then(|i| i.parse::<usize>().ok())
+                .is_some_and(|i| i >= from)
+        })
         .collect();
     snaps.sort();
     anyhow::ensure!(
         !snaps.is_empty(),
-        "{}: no snapshot folders (it-NNNNN/policy)",
+        "{}: no snapshot folders (it-NNNNN/policy) from iteration {from} on",
         dir.display()
     );
     Ok(snaps)
@@ -111,17 +116,19 @@ struct Cached<T> {
 
 type Ranked = Cached<EvalResult>;
 
-/// `measure` applied to every snapshot of `run`, in snapshot order, cached in
+/// `measure` applied to every snapshot of `run` from iteration `from` on, in snapshot order,
+/// cached in
 /// `snapshots/CACHE` as each is known: earlier results first (a line `keep` refuses, or one
 /// that does not parse — a killed write — is dropped and redone), then the missing ones.
 fn per_snapshot<T: serde::Serialize + serde::de::DeserializeOwned>(
     run: &Path,
+    from: usize,
     cache: &str,
     what: &str,
     keep: impl Fn(&str) -> bool,
     mut measure: impl FnMut(&Path) -> Result<T>,
 ) -> Result<Vec<Cached<T>>> {
-    let snaps = snapshots(run)?;
+    let snaps = snapshots(run, from)?;
     let dir = run.join("snapshots");
     let cache = dir.join(cache);
     let mut done: Vec<Cached<T>> = std::fs::read_to_string(&cache)
@@ -130,7 +137,9 @@ fn per_snapshot<T: serde::Serialize + serde::de::DeserializeOwned>(
         .filter(|l| keep(l))
         .filter_map(|l| serde_json::from_str(l).ok())
         .collect();
-    done.retain(|r| snaps.contains(&r.snapshot));
+    // Results of snapshots before `from` stay cached for a later ranking of them all.
+    let on_disk = snapshots(run, 0)?;
+    done.retain(|r| on_disk.contains(&r.snapshot));
     let todo: Vec<&String> = snaps
         .iter()
         .filter(|s| !done.iter().any(|r| &r.snapshot == *s))
@@ -158,12 +167,19 @@ fn per_snapshot<T: serde::Serialize + serde::de::DeserializeOwned>(
         bar.inc(1);
     }
     bar.finish_and_clear();
+    done.retain(|r| snaps.contains(&r.snapshot));
     done.sort_by(|x, y| x.snapshot.cmp(&y.snapshot));
     Ok(done)
 }
 
-/// Every snapshot of `run` evaluated on `case`, in snapshot order (cached).
-fn evaluate_snapshots(run: &Path, case: &Case, episodes: &Episodes) -> Result<Vec<Ranked>> {
+/// Every snapshot of `run` from iteration `from` on evaluated on `case`, in snapshot order
+/// (cached).
+fn evaluate_snapshots(
+    run: &Path,
+    from: usize,
+    case: &Case,
+    episodes: &Episodes,
+) -> Result<Vec<Ranked>> {
     let cache = format!(
         "ranking-{}-{}-{}.jsonl",
         case.file_label(),
@@ -172,7 +188,7 @@ fn evaluate_snapshots(run: &Path, case: &Case, episodes: &Episodes) -> Result<Ve
     );
     // A result written before evaluations measured the turn-rate error would count as 0.
     let keep = |l: &str| l.contains("\"turn_rate_error\"");
-    per_snapshot(run, &cache, &case.label(), keep, |path| {
+    per_snapshot(run, from, &cache, &case.label(), keep, |path| {
         let mut policy = ExpertPolicy::load(path)
             .with_context(|| format!("loading the expert from {}", path.display()))?;
         episodes.evaluate(&mut policy, case.target, case.config()?, false)
@@ -189,6 +205,7 @@ const JUDGED_SECONDS: f64 = 10.0;
 /// gait the expert shows when evaluated or collecting. `None` when the run has no AMP.
 fn judge_snapshots(
     run: &Path,
+    from: usize,
     cfg: &ExpertConfig,
     episodes: &Episodes,
 ) -> Result<Option<Vec<Cached<Verdict>>>> {
@@ -207,6 +224,7 @@ fn judge_snapshots(
     );
     let judged = per_snapshot(
         run,
+        from,
         &cache,
         "its discriminator",
         |_| true,
@@ -300,7 +318,10 @@ pub fn rank(a: RankArgs) -> Result<()> {
             .config
             .clone()
             .unwrap_or_else(|| a.run.join("config.toml"));
-        let cfg = drdp_rl::config::ExpertConfig::from_file(&path)?;
+        let mut cfg = drdp_rl::config::ExpertConfig::from_file(&path)?;
+        if let Some(from) = a.from_iteration {
+            cfg.rank.from_iteration = from;
+        }
         let table = rank_run(
             &a.run,
             &cfg,
@@ -316,7 +337,7 @@ pub fn rank(a: RankArgs) -> Result<()> {
         target,
         command: a.command,
     };
-    let done = evaluate_snapshots(&a.run, &case, &a.episodes)?;
+    let done = evaluate_snapshots(&a.run, a.from_iteration.unwrap_or(0), &case, &a.episodes)?;
     let results: Vec<Vec<&EvalResult>> = done.iter().map(|r| vec![&r.result]).collect();
     let best = best_snapshot(&results, a.min_success);
     if a.json {
@@ -363,8 +384,8 @@ struct Ranking<'a> {
     discriminator: Vec<(&'a str, &'a Verdict)>,
 }
 
-/// The ranking at the end of `drdp expert train`: every snapshot on every target and
-/// command of `cfg`,
+/// The ranking at the end of `drdp expert train`: every snapshot (from `rank.from_iteration`
+/// on) on every target and command of `cfg`,
 /// the best one's policy copied to `RUN/best/policy/` with `ranking.json` and `ranking.md`
 /// beside it (one commit: a kill leaves the old `best/` or the new one). Returns the table.
 pub fn rank_run(
@@ -396,14 +417,14 @@ pub fn rank_run(
     }));
     let per_case: Vec<Vec<Ranked>> = cases
         .iter()
-        .map(|c| evaluate_snapshots(run, c, &episodes))
+        .map(|c| evaluate_snapshots(run, cfg.from_iteration, c, &episodes))
         .collect::<Result<_>>()?;
     let names: Vec<&str> = per_case[0].iter().map(|r| r.snapshot.as_str()).collect();
     let results: Vec<Vec<&EvalResult>> = (0..names.len())
         .map(|i| per_case.iter().map(|rs| &rs[i].result).collect())
         .collect();
     let best = best_snapshot(&results, cfg.min_success).expect("at least one snapshot");
-    let judged = judge_snapshots(run, expert, &episodes)?;
+    let judged = judge_snapshots(run, cfg.from_iteration, expert, &episodes)?;
     let mut table = format!(
         "{} snapshots of {} ({} envs per case, validation seed {}; best: lowest mean error — \
          tracking m/s + turn-rate error rad/s — with success ≥ {} on every case)\n\n| snapshot |",

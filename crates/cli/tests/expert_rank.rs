@@ -208,6 +208,32 @@ fn train_with_rank_writes_the_best_snapshot_and_its_table() {
     let bad = noisy("-1");
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--action-noise must be ≥ 0"));
+    // Ranking from a later iteration evaluates only the later snapshots; the earlier ones'
+    // cached results stay for a ranking of them all.
+    let late = drdp(
+        &[
+            "expert",
+            "rank",
+            "run",
+            "--best",
+            "--threads",
+            "1",
+            "--from-iteration",
+            "3",
+        ],
+        &d,
+    );
+    assert!(
+        late.starts_with("1 snapshots")
+            && late.contains("| it-00004")
+            && !late.contains("it-00002"),
+        "{late}"
+    );
+    let ranking: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(best.join("ranking.json")).unwrap()).unwrap();
+    assert_eq!(ranking["best"], "it-00004");
+    let cached = std::fs::read_to_string(d.join("run/snapshots/ranking-flat-2-7.jsonl")).unwrap();
+    assert_eq!(cached.lines().count(), 2, "{cached}");
     // The curriculum's second stage ran on terrain: the metrics say so.
     let m = std::fs::read_to_string(d.join("run/metrics.jsonl")).unwrap();
     let stages: Vec<u64> = m

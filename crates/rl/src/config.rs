@@ -97,6 +97,10 @@ pub struct RankConfig {
     /// target, e.g. `[[-0.5, 0, 0], [0, 0.3, 0], [0, 0, 0.5]]`, so a snapshot that walks
     /// forward well but ignores backward, sideways or turning commands does not win.
     pub commands: Vec<[f64; 3]>,
+    /// Rank only the snapshots from this iteration on (0: all). The early snapshots of a run
+    /// that walks by its middle never win, and each costs as much to evaluate as a late one
+    /// (BD's 35 snapshots took ~25 min of a 2-core machine: BENCHMARKS, session 32).
+    pub from_iteration: usize,
 }
 
 impl Default for RankConfig {
@@ -108,6 +112,7 @@ impl Default for RankConfig {
             seed: 1000,
             min_success: 0.95,
             commands: Vec::new(),
+            from_iteration: 0,
         }
     }
 }
@@ -646,6 +651,15 @@ impl ExpertConfig {
             }
             if let Some(c) = k.commands.iter().find(|c| c.iter().any(|v| !v.is_finite())) {
                 return bad("rank.commands", &format!("{c:?} is not finite"));
+            }
+            if k.from_iteration > self.runner.iterations {
+                return bad(
+                    "rank.from_iteration",
+                    &format!(
+                        "{} is past runner.iterations ({}): no snapshot would be ranked",
+                        k.from_iteration, self.runner.iterations
+                    ),
+                );
             }
         }
         let r = &self.runner;

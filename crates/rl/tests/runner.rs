@@ -417,6 +417,15 @@ fn a_bad_curriculum_is_a_clear_error() {
     });
     assert!(e.contains("rank.commands"), "{e}");
     let e = err(&|c| {
+        c.rank.enabled = true;
+        c.runner.keep_snapshots = true;
+        c.rank.from_iteration = c.runner.iterations + 1;
+    });
+    assert!(
+        e.contains("rank.from_iteration") && e.contains("no snapshot would be ranked"),
+        "{e}"
+    );
+    let e = err(&|c| {
         c.curriculum[0].env.insert(
             "rewards".into(),
             toml::Value::Table(toml::from_str("gait_clock_period_s = 0.8").unwrap()),
@@ -443,6 +452,8 @@ fn the_quick_expert_config_is_one_command_from_scratch() {
         c.rank.seed, 0,
         "ranked on a validation seed, not a reported one"
     );
+    // The second half's snapshots only.
+    assert!(c.rank.from_iteration > 0 && c.rank.from_iteration < c.runner.iterations);
     // Flat ground first, then the height field, harder from iteration 700.
     assert!(!c.env_at(0).unwrap().randomization.terrain.enabled);
     let rough = c.env_at(300).unwrap().randomization.terrain;
