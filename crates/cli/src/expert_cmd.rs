@@ -253,7 +253,8 @@ fn train(a: TrainArgs) -> Result<()> {
         );
     } else if runner.cfg.rank.enabled {
         eprintln!(
-            "ranking the snapshots ({} on {}, validation seed {})",
+            "ranking the snapshots from iteration {} on ({} on {}, validation seed {})",
+            runner.cfg.rank.from_iteration,
             runner.cfg.rank.envs,
             runner.cfg.rank.targets.join(" and "),
             runner.cfg.rank.seed

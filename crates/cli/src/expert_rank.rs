@@ -117,9 +117,9 @@ struct Cached<T> {
 type Ranked = Cached<EvalResult>;
 
 /// `measure` applied to every snapshot of `run` from iteration `from` on, in snapshot order,
-/// cached in
-/// `snapshots/CACHE` as each is known: earlier results first (a line `keep` refuses, or one
-/// that does not parse — a killed write — is dropped and redone), then the missing ones.
+/// cached in `snapshots/CACHE` as each is known: earlier results first (a line `keep`
+/// refuses, or one that does not parse — a killed write — is dropped and redone), then the
+/// missing ones.
 fn per_snapshot<T: serde::Serialize + serde::de::DeserializeOwned>(
     run: &Path,
     from: usize,
