@@ -78,9 +78,8 @@ pub fn best_snapshot(results: &[Vec<&EvalResult>], min_success: f64) -> Option<u
     }
 }
 
-/// The snapshot folders of `run` (`snapshots/it-NNNNN/` with a policy) from iteration `from`
-/// on, in order.
-fn snapshots(run: &Path, from: usize) -> Result<Vec<String>> {
+/// The snapshot folders of `run` (`snapshots/it-NNNNN/` with a policy), in order.
+fn snapshots(run: &Path) -> Result<Vec<String>> {
     let dir = run.join("snapshots");
     let mut snaps: Vec<String> = std::fs::read_dir(&dir)
         .with_context(|| {
@@ -92,19 +91,15 @@ fn snapshots(run: &Path, from: usize) -> Result<Vec<String>> {
         .filter_map(|e| e.ok())
         .filter(|e| e.path().join("policy").is_dir())
         .filter_map(|e| e.file_name().into_string().ok())
-        .filter(|n| {
-            n.strip_prefix("it-")
-                .and_then(|i| i.parse::<usize>().ok())
-                .is_some_and(|i| i >= from)
-        })
+        .filter(|n| iteration_of(n).is_some())
         .collect();
     snaps.sort();
-    anyhow::ensure!(
-        !snaps.is_empty(),
-        "{}: no snapshot folders (it-NNNNN/policy) from iteration {from} on",
-        dir.display()
-    );
     Ok(snaps)
+}
+
+/// The iteration of a snapshot folder's name (`it-NNNNN`).
+fn iteration_of(snapshot: &str) -> Option<usize> {
+    snapshot.strip_prefix("it-")?.parse().ok()
 }
 
 /// One snapshot's cached result (one line of a `snapshots/*.jsonl` cache).
@@ -128,8 +123,18 @@ fn per_snapshot<T: serde::Serialize + serde::de::DeserializeOwned>(
     keep: impl Fn(&str) -> bool,
     mut measure: impl FnMut(&Path) -> Result<T>,
 ) -> Result<Vec<Cached<T>>> {
-    let snaps = snapshots(run, from)?;
     let dir = run.join("snapshots");
+    let on_disk = snapshots(run)?;
+    let snaps: Vec<String> = on_disk
+        .iter()
+        .filter(|s| iteration_of(s).is_some_and(|i| i >= from))
+        .cloned()
+        .collect();
+    anyhow::ensure!(
+        !snaps.is_empty(),
+        "{}: no snapshot folders (it-NNNNN/policy) from iteration {from} on",
+        dir.display()
+    );
     let cache = dir.join(cache);
     let mut done: Vec<Cached<T>> = std::fs::read_to_string(&cache)
         .unwrap_or_default()
@@ -138,7 +143,6 @@ fn per_snapshot<T: serde::Serialize + serde::de::DeserializeOwned>(
         .filter_map(|l| serde_json::from_str(l).ok())
         .collect();
     // Results of snapshots before `from` stay cached for a later ranking of them all.
-    let on_disk = snapshots(run, 0)?;
     done.retain(|r| on_disk.contains(&r.snapshot));
     let todo: Vec<&String> = snaps
         .iter()
