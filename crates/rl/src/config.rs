@@ -28,8 +28,9 @@ pub struct ExpertConfig {
 /// order on top of `[env]`. A stage starts at a checkpoint (a multiple of
 /// `runner.checkpoint_every`), where every env restarts anyway, so a resumed run meets the
 /// same settings at the same iteration. `control` and `physics` cannot change mid-run.
-/// A stage may also set the exploration-noise cap (`ppo.max_noise_std`) and the task's share
-/// of the AMP reward (`amp.task_lerp`); a stage without one keeps the value before it.
+/// A stage may also set the exploration-noise cap (`ppo.max_noise_std`), the KL target of
+/// the adaptive learning rate (`ppo.desired_kl`) and the task's share of the AMP reward
+/// (`amp.task_lerp`); a stage without one keeps the value before it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CurriculumStage {
@@ -44,17 +45,23 @@ pub struct CurriculumStage {
     pub amp: StageAmp,
 }
 
-/// The PPO settings a curriculum stage may change (`ppo.max_noise_std = 0.1`).
+/// The PPO settings a curriculum stage may change (`ppo.max_noise_std = 0.1`,
+/// `ppo.desired_kl = 0.003`).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StagePpo {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_noise_std: Option<f64>,
+    /// A smaller KL target late in training shrinks each update's step in policy space (the
+    /// adaptive rate follows it down), so consecutive snapshots differ less: the step-size
+    /// anneal that settles a policy which has stopped learning and only wanders.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub desired_kl: Option<f64>,
 }
 
 impl StagePpo {
     fn is_empty(&self) -> bool {
-        self.max_noise_std.is_none()
+        self.max_noise_std.is_none() && self.desired_kl.is_none()
     }
 }
 
@@ -427,6 +434,12 @@ impl ExpertConfig {
         self.staged_at(iteration, self.ppo.max_noise_std, |s| s.ppo.max_noise_std)
     }
 
+    /// The adaptive learning rate's KL target after checkpoint `iteration` (0: the rate is
+    /// not adapted): the last stage at or before it that sets one, else `ppo.desired_kl`.
+    pub fn desired_kl_at(&self, iteration: usize) -> f64 {
+        self.staged_at(iteration, self.ppo.desired_kl, |s| s.ppo.desired_kl)
+    }
+
     /// The task's share λ of the AMP reward after checkpoint `iteration`: the last stage at or
     /// before it that sets one, else `amp.task_lerp`.
     pub fn task_lerp_at(&self, iteration: usize) -> f64 {
@@ -516,6 +529,14 @@ impl ExpertConfig {
         }) {
             if !(v >= 0.0 && v.is_finite()) {
                 return bad(&key, "must be ≥ 0 (0: no cap on the exploration noise)");
+            }
+        }
+        for (key, v) in self.staged_values("ppo.desired_kl", p.desired_kl, |c| c.ppo.desired_kl) {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(
+                    &key,
+                    "must be ≥ 0 (0: a fixed learning rate; rsl_rl's is 0.01)",
+                );
             }
         }
         if p.hidden.is_empty() || p.hidden.iter().any(|&h| h <= 0) {

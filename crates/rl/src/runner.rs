@@ -460,6 +460,7 @@ impl Runner {
     pub fn iterate(&mut self) -> IterationStats {
         self.learner
             .set_max_noise_std(self.cfg.max_noise_std_at(self.iteration));
+        self.learner.cfg.desired_kl = self.cfg.desired_kl_at(self.iteration);
         let t0 = Instant::now();
         let sums = self.rollout();
         let rollout_s = t0.elapsed().as_secs_f64();

@@ -263,8 +263,9 @@ fn extra_clips_join_the_reference_set_under_their_names() {
 }
 
 /// `tiny` with a curriculum: from checkpoint 2 on, a strong action-rate penalty, commands
-/// only backward, the exploration noise capped at σ 0.3 (it starts at 1) and the task's share
-/// of the AMP reward raised; the noise is correlated in time.
+/// only backward, the exploration noise capped at σ 0.3 (it starts at 1), a KL target so small
+/// that the adaptive learning rate falls at every minibatch, and the task's share of the AMP
+/// reward raised; the noise is correlated in time.
 fn with_curriculum() -> ExpertConfig {
     let mut c = tiny();
     // AR(1) exploration noise: restarted with the envs, so the resume below stays exact.
@@ -276,6 +277,7 @@ fn with_curriculum() -> ExpertConfig {
         env.rewards.action_rate = -2.0
         env.commands.lin_vel_x_mps = [-1.0, -0.9]
         ppo.max_noise_std = 0.3
+        ppo.desired_kl = 1e-9
         amp.task_lerp = 0.9
         "#,
     )
@@ -304,6 +306,10 @@ fn a_curriculum_stage_begins_at_its_checkpoint_and_resumes_exactly() {
             cfg.task_lerp_at(3)
         ),
         (cfg.amp.task_lerp, 0.9, 0.9)
+    );
+    assert_eq!(
+        (cfg.desired_kl_at(1), cfg.desired_kl_at(2)),
+        (cfg.ppo.desired_kl, 1e-9)
     );
     let mix = |i| drdp_rl::reward::RewardMix::at(&cfg, i);
     let terms = drdp_sim::RewardTerms {
@@ -349,6 +355,15 @@ fn a_curriculum_stage_begins_at_its_checkpoint_and_resumes_exactly() {
         .collect();
     assert!(std[0] > 0.9 && std[1] > 0.9, "{std:?}");
     assert!(std[2] <= 0.3 + 1e-6 && std[3] <= 0.3 + 1e-6, "{std:?}");
+    // Under the stage's KL target every minibatch step divides the rate by 1.5 (down to
+    // adapt_learning_rate's floor) but an update's first, where the policy has not moved yet
+    // (KL 0): 2 iterations × (2 epochs × 2 minibatches − 1) after the stage.
+    let lr: Vec<f64> = m
+        .iter()
+        .map(|v| v["update"]["learning_rate"].as_f64().unwrap())
+        .collect();
+    let expected = (lr[1] / 1.5f64.powi(6)).max(1e-5);
+    assert!((lr[3] - expected).abs() < 1e-12, "{lr:?}");
 
     // Killed at the stage's checkpoint and resumed: the same run.
     let b = dir("curriculum-b");
@@ -398,6 +413,8 @@ fn a_bad_curriculum_is_a_clear_error() {
     assert!(e.contains("in order"), "{e}");
     let e = err(&|c| c.curriculum[0].ppo.max_noise_std = Some(-0.1));
     assert!(e.contains("curriculum.ppo.max_noise_std"), "{e}");
+    let e = err(&|c| c.curriculum[0].ppo.desired_kl = Some(f64::NAN));
+    assert!(e.contains("curriculum.ppo.desired_kl"), "{e}");
     let e = err(&|c| c.curriculum[0].amp.task_lerp = Some(1.5));
     assert!(
         e.contains("curriculum.amp.task_lerp") && e.contains("[0, 1]"),
