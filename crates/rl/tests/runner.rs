@@ -479,6 +479,12 @@ fn the_quick_expert_config_is_one_command_from_scratch() {
         c.env_at(700).unwrap().randomization.terrain.difficulty.max,
         0.7
     );
+    // Once the walk is learned, the polish (run BH: noise capped, kernel narrowed from 3500),
+    // then the step-size anneal (run BK: a smaller KL target for the last updates).
+    let sigma = |i| c.env_at(i).unwrap().rewards.tracking_sigma;
+    assert!(sigma(3500) < sigma(700) && c.max_noise_std_at(3500) > 0.0);
+    assert_eq!(c.max_noise_std_at(700), 0.0);
+    assert!(c.desired_kl_at(c.runner.iterations - 1) < c.desired_kl_at(3500));
 }
 
 #[test]
