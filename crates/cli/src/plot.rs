@@ -179,10 +179,18 @@ pub fn expert_curves(run: &Path) -> Result<std::path::PathBuf> {
         Panel {
             title: "discriminator accuracy".into(),
             x_label: x.clone(),
-            series: vec![
+            // Runs from before session 33 logged only the accuracies through the noise.
+            series: [
                 ("expert".into(), get(&["update", "disc_expert_accuracy"])),
                 ("policy".into(), get(&["update", "disc_policy_accuracy"])),
-            ],
+                (
+                    "policy, no noise".into(),
+                    get(&["update", "disc_policy_accuracy_clean"]),
+                ),
+            ]
+            .into_iter()
+            .filter(|(_, points): &(String, Vec<(f64, f64)>)| !points.is_empty())
+            .collect(),
         },
         Panel {
             title: "action std / learning rate ×1000".into(),

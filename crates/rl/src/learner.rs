@@ -35,6 +35,17 @@ pub struct Learner {
     action_mirror: Option<(Tensor, Tensor)>,
 }
 
+/// One discriminator batch: normalized policy and expert pairs as the discriminator trains on
+/// them (with instance noise, when `amp.input_noise_std` > 0) and, when noised, the same rows
+/// without the noise — on which its accuracies are logged too: through noise wide enough
+/// every accuracy falls toward 0.5 whatever the policy does, so the noisy figure alone would
+/// not say whether the policy got harder to tell from the clips.
+pub struct DiscBatch {
+    pub policy: Vec<f32>,
+    pub expert: Vec<f32>,
+    pub clean: Option<(Vec<f32>, Vec<f32>)>,
+}
+
 /// What `act` returns for a batch: flat `[B][·]` vectors.
 pub struct ActOut {
     pub actions: Vec<f32>,
@@ -54,6 +65,12 @@ pub struct UpdateStats {
     pub grad_penalty: f64,
     pub disc_expert_accuracy: f64,
     pub disc_policy_accuracy: f64,
+    /// The accuracies on the same rows without the instance noise (equal to the two above
+    /// when there is none).
+    #[serde(default)]
+    pub disc_expert_accuracy_clean: f64,
+    #[serde(default)]
+    pub disc_policy_accuracy_clean: f64,
     pub action_std: f64,
     /// Mean squared mirror mismatch of the actor's mean (0 when the loss is off).
     #[serde(default)]
@@ -214,12 +231,12 @@ impl Learner {
     }
 
     /// One PPO (+AMP) update over a filled storage. `amp_batch(n)` returns n normalized
-    /// policy pairs and n normalized expert pairs.
+    /// policy pairs and n normalized expert pairs (`DiscBatch`).
     pub fn update(
         &mut self,
         st: &RolloutStorage,
         rng: &mut impl Rng,
-        mut amp_batch: Option<&mut dyn FnMut(usize) -> (Vec<f32>, Vec<f32>)>,
+        mut amp_batch: Option<&mut dyn FnMut(usize) -> DiscBatch>,
     ) -> UpdateStats {
         let n = st.len();
         // Normalize advantages over the whole batch (rsl_rl).
@@ -349,6 +366,8 @@ impl Learner {
             &mut stats.grad_penalty,
             &mut stats.disc_expert_accuracy,
             &mut stats.disc_policy_accuracy,
+            &mut stats.disc_expert_accuracy_clean,
+            &mut stats.disc_policy_accuracy_clean,
         ] {
             *v /= f64::max(disc_count, 1.0);
         }
@@ -392,7 +411,7 @@ impl Learner {
     /// without AMP.
     fn discriminator_loss(
         &self,
-        sample: &mut dyn FnMut(usize) -> (Vec<f32>, Vec<f32>),
+        sample: &mut dyn FnMut(usize) -> DiscBatch,
         minibatch: usize,
         stats: &mut UpdateStats,
     ) -> Option<(Tensor, Tensor)> {
@@ -401,9 +420,9 @@ impl Learner {
             0 => minibatch,
             d => d.min(minibatch),
         };
-        let (pol, exp) = sample(db);
-        let pol = tensor(&pol, db, self.amp_dim);
-        let exp = tensor(&exp, db, self.amp_dim).set_requires_grad(true);
+        let batch = sample(db);
+        let pol = tensor(&batch.policy, db, self.amp_dim);
+        let exp = tensor(&batch.expert, db, self.amp_dim).set_requires_grad(true);
         let dp = disc.forward(&pol);
         let de = disc.forward(&exp);
         let l = lsgan_loss(&de, &dp);
@@ -411,8 +430,19 @@ impl Learner {
         let share = |t: Tensor| t.to_kind(Kind::Float).mean(Kind::Float).double_value(&[]);
         stats.disc_loss += l.double_value(&[]);
         stats.grad_penalty += gp.double_value(&[]);
-        stats.disc_expert_accuracy += share(de.gt(0.0));
-        stats.disc_policy_accuracy += share(dp.lt(0.0));
+        let (acc_e, acc_p) = (share(de.gt(0.0)), share(dp.lt(0.0)));
+        stats.disc_expert_accuracy += acc_e;
+        stats.disc_policy_accuracy += acc_p;
+        let (clean_e, clean_p) = match &batch.clean {
+            Some((cp, ce)) => tch::no_grad(|| {
+                let dp = disc.forward(&tensor(cp, db, self.amp_dim));
+                let de = disc.forward(&tensor(ce, db, self.amp_dim));
+                (share(de.gt(0.0)), share(dp.lt(0.0)))
+            }),
+            None => (acc_e, acc_p),
+        };
+        stats.disc_expert_accuracy_clean += clean_e;
+        stats.disc_policy_accuracy_clean += clean_p;
         Some((l, gp))
     }
 

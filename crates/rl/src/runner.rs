@@ -12,7 +12,7 @@ use crate::checkpoint::{
 use crate::config::AmpNormalizer;
 use crate::config::{AmpConfig, ExpertConfig};
 use crate::history::append_clock;
-use crate::learner::{Learner, UpdateStats};
+use crate::learner::{DiscBatch, Learner, UpdateStats};
 use crate::normalizer::Normalizer;
 use crate::policy::{ExpertPolicy, PolicyMeta};
 use crate::storage::RolloutStorage;
@@ -743,12 +743,18 @@ impl Runner {
             let mut pairs = vec![0.0f32; m * 2 * AMP_FEATURE_DIM];
             let commands = lib.sample_transitions(&mut sample_rng, &mut pairs);
             let mut exp = disc.rows(&pairs, &commands, &norm);
+            let mut clean = None;
             if noise_std > 0.0 {
+                clean = Some((pol.clone(), exp.clone()));
                 let mut z = || -> f32 { StandardNormal.sample(&mut sample_rng) };
                 disc.add_noise(&mut pol, noise_std, &mut z);
                 disc.add_noise(&mut exp, noise_std, &mut z);
             }
-            (pol, exp)
+            DiscBatch {
+                policy: pol,
+                expert: exp,
+                clean,
+            }
         };
         self.learner.update(&self.storage, rng, Some(&mut sampler))
     }

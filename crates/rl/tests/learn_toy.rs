@@ -199,16 +199,20 @@ fn weights(learner: &Learner, prefix: &str) -> Vec<f32> {
 /// weighted `penalty` and its learning rate `disc_lr` (0: shared with PPO): the actor's
 /// weights, and the largest change of any discriminator weight over the update's steps.
 fn after_one_amp_update(disc_lr: f64, penalty: f64) -> (Vec<f32>, f32, usize) {
-    after_one_amp_update_with(disc_lr, penalty, 0)
+    let (w, moved, steps, _) = after_one_amp_update_with(disc_lr, penalty, 0, false);
+    (w, moved, steps)
 }
 
 /// As `after_one_amp_update`, with the discriminator stepping `disc_steps` times (0: at
-/// every minibatch step).
+/// every minibatch step), and its update's stats. With `clean_swapped` each batch's
+/// noise-free rows (`DiscBatch::clean`) are its expert rows as the policy's and its policy
+/// rows as the expert's, which tells the clean accuracies' wiring apart from the noisy ones.
 fn after_one_amp_update_with(
     disc_lr: f64,
     penalty: f64,
     disc_steps: usize,
-) -> (Vec<f32>, f32, usize) {
+    clean_swapped: bool,
+) -> (Vec<f32>, f32, usize, drdp_rl::learner::UpdateStats) {
     use drdp_rl::config::AmpConfig;
     let cfg = PpoConfig {
         num_envs: 32,
@@ -242,9 +246,15 @@ fn after_one_amp_update_with(
                 .map(|_| pair_rng.random_range(-1.0..1.0f32) * 3.0 + shift)
                 .collect()
         };
-        (draw(-1.0), draw(1.0))
+        let (policy, expert) = (draw(-1.0), draw(1.0));
+        let clean = clean_swapped.then(|| (expert.clone(), policy.clone()));
+        drdp_rl::learner::DiscBatch {
+            policy,
+            expert,
+            clean,
+        }
     };
-    learner.update(&st, &mut rng, Some(&mut sample));
+    let stats = learner.update(&st, &mut rng, Some(&mut sample));
     let disc_move = weights(&learner, "disc.")
         .iter()
         .zip(&disc_before)
@@ -254,6 +264,7 @@ fn after_one_amp_update_with(
         weights(&learner, "actor."),
         disc_move,
         cfg.epochs * cfg.minibatches,
+        stats,
     )
 }
 
@@ -284,8 +295,8 @@ fn a_separate_discriminator_rate_frees_the_ppo_step_from_the_discriminator() {
 fn fewer_discriminator_steps_move_it_less_and_leave_the_actor_alone() {
     tch::set_num_threads(1);
     // With its own rate, the actor's update does not depend on how often D steps.
-    let (all, all_move, steps) = after_one_amp_update_with(1e-3, 1.0, 0);
-    let (one, one_move, _) = after_one_amp_update_with(1e-3, 1.0, 1);
+    let (all, all_move, steps, _) = after_one_amp_update_with(1e-3, 1.0, 0, false);
+    let (one, one_move, _, _) = after_one_amp_update_with(1e-3, 1.0, 1, false);
     assert!(steps > 1);
     assert_eq!(
         all, one,
@@ -352,5 +363,37 @@ fn symmetry_augmentation_teaches_the_mirrored_half() {
     assert!(
         with < 0.3 * without,
         "augmentation {with} against none {without}"
+    );
+}
+
+#[test]
+fn the_discriminator_s_accuracies_are_logged_on_the_noise_free_rows_too() {
+    tch::set_num_threads(1);
+    // No noise-free rows (no instance noise): the clean accuracies are the trained-on ones.
+    let (.., plain) = after_one_amp_update_with(1e-3, 1.0, 0, false);
+    assert_eq!(
+        (
+            plain.disc_policy_accuracy_clean,
+            plain.disc_expert_accuracy_clean
+        ),
+        (plain.disc_policy_accuracy, plain.disc_expert_accuracy)
+    );
+    // The classes swapped in the clean rows: the same discriminator, judged on them before
+    // each step, calls a clean policy row "policy" exactly where it calls that row, as an
+    // expert row, "not expert".
+    let (.., s) = after_one_amp_update_with(1e-3, 1.0, 0, true);
+    // (The toy's discriminator leans to one side, so the noisy figures alone would not
+    // satisfy the checks below: a clean figure copied from the noisy ones fails them.)
+    assert!(
+        (s.disc_policy_accuracy - (1.0 - s.disc_expert_accuracy)).abs() > 0.05,
+        "{s:?}"
+    );
+    assert!(
+        (s.disc_policy_accuracy_clean - (1.0 - s.disc_expert_accuracy)).abs() < 1e-9,
+        "{s:?}"
+    );
+    assert!(
+        (s.disc_expert_accuracy_clean - (1.0 - s.disc_policy_accuracy)).abs() < 1e-9,
+        "{s:?}"
     );
 }
