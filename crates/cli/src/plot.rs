@@ -181,15 +181,16 @@ pub fn expert_curves(run: &Path) -> Result<std::path::PathBuf> {
             x_label: x.clone(),
             // Runs from before session 33 logged only the accuracies through the noise.
             series: [
-                ("expert".into(), get(&["update", "disc_expert_accuracy"])),
-                ("policy".into(), get(&["update", "disc_policy_accuracy"])),
+                ("expert", get(&["update", "disc_expert_accuracy"])),
+                ("policy", get(&["update", "disc_policy_accuracy"])),
                 (
-                    "policy, no noise".into(),
+                    "policy, no noise",
                     get(&["update", "disc_policy_accuracy_clean"]),
                 ),
             ]
             .into_iter()
-            .filter(|(_, points): &(String, Vec<(f64, f64)>)| !points.is_empty())
+            .filter(|(_, points)| !points.is_empty())
+            .map(|(name, points)| (name.to_string(), points))
             .collect(),
         },
         Panel {

@@ -428,16 +428,17 @@ impl Learner {
         let l = lsgan_loss(&de, &dp);
         let gp = gradient_penalty(&de, &exp);
         let share = |t: Tensor| t.to_kind(Kind::Float).mean(Kind::Float).double_value(&[]);
+        // (expert, policy) accuracies of the discriminator's outputs on the two classes.
+        let accuracies = |de: &Tensor, dp: &Tensor| (share(de.gt(0.0)), share(dp.lt(0.0)));
         stats.disc_loss += l.double_value(&[]);
         stats.grad_penalty += gp.double_value(&[]);
-        let (acc_e, acc_p) = (share(de.gt(0.0)), share(dp.lt(0.0)));
+        let (acc_e, acc_p) = accuracies(&de, &dp);
         stats.disc_expert_accuracy += acc_e;
         stats.disc_policy_accuracy += acc_p;
         let (clean_e, clean_p) = match &batch.clean {
             Some((cp, ce)) => tch::no_grad(|| {
-                let dp = disc.forward(&tensor(cp, db, self.amp_dim));
-                let de = disc.forward(&tensor(ce, db, self.amp_dim));
-                (share(de.gt(0.0)), share(dp.lt(0.0)))
+                let forward = |rows: &[f32]| disc.forward(&tensor(rows, db, self.amp_dim));
+                accuracies(&forward(ce), &forward(cp))
             }),
             None => (acc_e, acc_p),
         };
