@@ -150,6 +150,10 @@ pub struct FeaturesArgs {
     /// Training batches per probe.
     #[arg(long, default_value_t = 400)]
     probe_steps: usize,
+    /// List this many single features, the most separable first (a threshold's accuracy),
+    /// with their means and spreads in their own units (`--json` lists all 114).
+    #[arg(long, default_value_t = 8)]
+    top_features: usize,
     #[command(flatten)]
     episodes: Episodes,
     #[arg(long)]
@@ -400,6 +404,7 @@ fn features(a: FeaturesArgs) -> Result<()> {
     // The floor: a second reference sample against the first (sampling noise only).
     let reference2 = diag::reference_transitions(&lib, n, e.seed + 1);
     let stats = diag::compare(&pol.pairs, &reference.pairs, &norm);
+    let mut per_feature = diag::feature_stats(&pol.pairs, &reference.pairs, &norm);
     let floor = diag::compare(&reference2.pairs, &reference.pairs, &norm);
     // The run's own discriminator (its checkpoint's): the style reward it pays these
     // transitions, against what it pays the clips'.
@@ -453,7 +458,11 @@ fn features(a: FeaturesArgs) -> Result<()> {
         println!(
             "{}",
             serde_json::json!({"pairs": n, "target": target.name(), "command": a.command, "action_noise": a.action_noise, "policy_vs_reference": stats, "reference_vs_reference": floor, "probes": probes,
-                "trained_discriminator": trained})
+                "trained_discriminator": trained, "features": per_feature.iter().map(|f| {
+                    let mut v = serde_json::to_value(f).expect("plain numbers");
+                    v["name"] = feature_name(f.feature).into();
+                    v
+                }).collect::<Vec<_>>()})
         );
         return Ok(());
     }
@@ -463,7 +472,7 @@ fn features(a: FeaturesArgs) -> Result<()> {
         cfg_file.display()
     );
     println!(
-        "{:<13} {:>10} {:>9} {:>17} {:>12} {:>10} | reference vs reference: {:>8} {:>8}",
+        "{:<13} {:>10} {:>9} {:>17} {:>34} {:>10} | reference vs reference: {:>8} {:>8}",
         "group",
         "mean shift",
         "std ratio",
@@ -475,7 +484,7 @@ fn features(a: FeaturesArgs) -> Result<()> {
     );
     for (s, f) in stats.iter().zip(&floor) {
         println!(
-            "{:<13} {:>10.3} {:>9.3} {:>17.3} {:>12} {:>10.3} | {:>32.3} {:>8.3}",
+            "{:<13} {:>10.3} {:>9.3} {:>17.3} {:>34} {:>10.3} | {:>32.3} {:>8.3}",
             s.group,
             s.mean_shift,
             s.std_ratio,
@@ -485,6 +494,25 @@ fn features(a: FeaturesArgs) -> Result<()> {
             f.best_threshold_accuracy,
             f.frechet
         );
+    }
+    if a.top_features > 0 {
+        per_feature.sort_by(|x, y| y.threshold_accuracy.total_cmp(&x.threshold_accuracy));
+        println!(
+            "most separable single features (own units; normalized shift):\n  {:<40} {:>8} {:>17} {:>17} {:>7}",
+            "feature", "1-D acc", "policy mean ± std", "clips mean ± std", "shift"
+        );
+        for f in per_feature.iter().take(a.top_features) {
+            println!(
+                "  {:<40} {:>8.3} {:>8.3} ± {:<6.3} {:>8.3} ± {:<6.3} {:>7.2}",
+                feature_name(f.feature),
+                f.threshold_accuracy,
+                f.policy_mean,
+                f.policy_std,
+                f.reference_mean,
+                f.reference_std,
+                f.shift
+            );
+        }
     }
     if let Some(diag::Verdict {
         policy: p,
@@ -508,7 +536,8 @@ fn features(a: FeaturesArgs) -> Result<()> {
     Ok(())
 }
 
-/// `s.joint_pos[3]`-style names for the 2 × 57 pair layout.
+/// `s.joint_pos[3]`-style names for the 2 × 57 pair layout, with the joint's name for the
+/// joint groups (`s'.joint_pos[13] left_shoulder_yaw`).
 fn feature_name(i: usize) -> String {
     let d = drdp_motion::AMP_FEATURE_DIM;
     let (frame, k) = if i >= d { ("s'", i - d) } else { ("s", i) };
@@ -516,5 +545,9 @@ fn feature_name(i: usize) -> String {
         .iter()
         .find(|(_, r)| r.contains(&k))
         .expect("every feature is in a group");
-    format!("{frame}.{g}[{}]", k - r.start)
+    let j = k - r.start;
+    match *g {
+        "joint_pos" | "joint_vel" => format!("{frame}.{g}[{j}] {}", drdp_sim::JOINT_NAMES[j]),
+        _ => format!("{frame}.{g}[{j}]"),
+    }
 }

@@ -260,36 +260,89 @@ pub fn best_threshold_accuracy(a: &[f64], b: &[f64]) -> f64 {
     best
 }
 
+/// One feature of the (s, s′) pair layout, policy against reference.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FeatureStat {
+    /// Index into the 2 × 57 pair layout (≥ 57: of s′).
+    pub feature: usize,
+    /// Mean and standard deviation in the feature's own units (rad, rad/s, m/s, m), before
+    /// the normalizer: what the robot would have to change.
+    pub policy_mean: f64,
+    pub policy_std: f64,
+    pub reference_mean: f64,
+    pub reference_std: f64,
+    /// |mean_policy − mean_reference| in normalized units (the discriminator's).
+    pub shift: f64,
+    /// std_policy / std_reference.
+    pub std_ratio: f64,
+    /// The best accuracy of a single threshold on this feature (0.5: no information).
+    pub threshold_accuracy: f64,
+}
+
+/// Per-feature statistics of `policy` vs `reference` pairs (raw features, 2 × 57 wide), the
+/// shift and threshold accuracy in the space `norm` maps them to. A feature the clips hold
+/// nearly constant is where one threshold can tell the two apart although the gait matches.
+pub fn feature_stats(policy: &[f32], reference: &[f32], norm: &Normalizer) -> Vec<FeatureStat> {
+    let (p, r) = (
+        normalized_pairs(policy, norm),
+        normalized_pairs(reference, norm),
+    );
+    per_feature(policy, reference, &p, &r)
+}
+
+/// `feature_stats` from the raw pairs and their normalized copies `p`, `r`.
+fn per_feature(policy: &[f32], reference: &[f32], p: &[f32], r: &[f32]) -> Vec<FeatureStat> {
+    let w = 2 * AMP_FEATURE_DIM;
+    (0..w)
+        .map(|c| {
+            let (pn, rn) = (column(p, w, c), column(r, w, c));
+            let ((mp, sp), (mr, sr)) = (mean_std(&pn), mean_std(&rn));
+            let ((rmp, rsp), (rmr, rsr)) = (
+                mean_std(&column(policy, w, c)),
+                mean_std(&column(reference, w, c)),
+            );
+            FeatureStat {
+                feature: c,
+                policy_mean: rmp,
+                policy_std: rsp,
+                reference_mean: rmr,
+                reference_std: rsr,
+                shift: (mp - mr).abs(),
+                std_ratio: sp / sr.max(1e-9),
+                threshold_accuracy: best_threshold_accuracy(&pn, &rn),
+            }
+        })
+        .collect()
+}
+
 /// Per-group statistics of `policy` vs `reference` pairs (raw features), both normalized with
 /// `norm` as the discriminator sees them.
 pub fn compare(policy: &[f32], reference: &[f32], norm: &Normalizer) -> Vec<GroupStat> {
     let w = 2 * AMP_FEATURE_DIM;
     let p = normalized_pairs(policy, norm);
     let r = normalized_pairs(reference, norm);
+    let per_feature = per_feature(policy, reference, &p, &r);
     GROUPS
         .iter()
         .map(|(name, range)| {
             let cols = drdp_motion::amp::pair_columns(range);
-            let (mut shift, mut ratio, mut best, mut best_f) = (0.0, 0.0, 0.5, cols[0]);
-            for &c in &cols {
-                let (pc, rc) = (column(&p, w, c), column(&r, w, c));
-                let ((mp, sp), (mr, sr)) = (mean_std(&pc), mean_std(&rc));
-                shift += (mp - mr).abs();
-                ratio += sp / sr.max(1e-9);
-                let acc = best_threshold_accuracy(&pc, &rc);
-                if acc > best {
-                    best = acc;
-                    best_f = c;
-                }
-            }
+            let stats: Vec<&FeatureStat> = cols.iter().map(|&c| &per_feature[c]).collect();
+            // Ties keep the first feature (s before s′), at least 0.5 (no information).
+            let best =
+                stats
+                    .iter()
+                    .fold((0.5, cols[0]), |(b, f), s| match s.threshold_accuracy > b {
+                        true => (s.threshold_accuracy, s.feature),
+                        false => (b, f),
+                    });
             let k = cols.len() as f64;
             let sub = |rows: &[f32]| select_columns(rows, w, &cols);
             GroupStat {
                 group: name,
-                mean_shift: shift / k,
-                std_ratio: ratio / k,
-                best_threshold_accuracy: best,
-                best_feature: best_f,
+                mean_shift: stats.iter().map(|s| s.shift).sum::<f64>() / k,
+                std_ratio: stats.iter().map(|s| s.std_ratio).sum::<f64>() / k,
+                best_threshold_accuracy: best.0,
+                best_feature: best.1,
                 frechet: frechet_distance(&sub(&p), &sub(&r), cols.len()),
             }
         })
@@ -396,6 +449,37 @@ mod tests {
         // Half overlapping: 75 %.
         let c: Vec<f64> = (50..150).map(|i| i as f64).collect();
         assert!((best_threshold_accuracy(&a, &c) - 0.75).abs() < 0.01);
+    }
+
+    #[test]
+    fn per_feature_stats_find_the_one_feature_that_separates_and_report_raw_units() {
+        // Every feature N(0, 1) on both sides but feature 70 (s′ of feature 13), which the
+        // reference holds at 0 ± 0.01 and the policy at 0.1 ± 0.01: one threshold separates
+        // them there, and the group's best feature is that one.
+        let _g = drdp_nn::rng::hold(6);
+        let w = 2 * AMP_FEATURE_DIM;
+        let n = 2000;
+        let draw = || Vec::<f32>::try_from(Tensor::randn([n * w as i64], tch::kind::FLOAT_CPU));
+        let (mut p, mut r) = (draw().unwrap(), draw().unwrap());
+        for (rp, rr) in p.chunks_mut(w).zip(r.chunks_mut(w)) {
+            rp[70] = 0.1 + 0.01 * rp[70];
+            rr[70] *= 0.01;
+        }
+        let norm = Normalizer::new(AMP_FEATURE_DIM, 10.0);
+        let f = feature_stats(&p, &r, &norm);
+        assert_eq!(f.len(), w);
+        assert_eq!(f[70].threshold_accuracy, 1.0);
+        assert!((f[70].policy_mean - 0.1).abs() < 1e-3, "{:?}", f[70]);
+        assert!(f[70].reference_mean.abs() < 1e-3, "{:?}", f[70]);
+        assert!((f[70].reference_std - 0.01).abs() < 1e-3, "{:?}", f[70]);
+        // Normalized by std + 0.01 (the normalizer's floor).
+        assert!((f[70].shift - 0.1 / 1.01).abs() < 1e-3, "{:?}", f[70]);
+        let others = f.iter().filter(|s| s.feature != 70);
+        assert!(others.clone().all(|s| s.threshold_accuracy < 0.56));
+        assert!(others.clone().all(|s| (s.std_ratio - 1.0).abs() < 0.1));
+        let joints = &compare(&p, &r, &norm)[0];
+        assert_eq!((joints.group, joints.best_feature), ("joint_pos", 70));
+        assert_eq!(joints.best_threshold_accuracy, 1.0);
     }
 
     #[test]

@@ -66,15 +66,16 @@ mod tests {
             action_rate: -0.0625,
             feet_air_time: 0.25,
             gait_contact: 0.25,
-            gait_joint_reference: 0.125,
+            gait_joint_reference: 0.25,
+            joint_deviation: -0.125,
         }
     }
 
     #[test]
     fn the_mix_on_hand_computed_values() {
         let t = terms();
-        // task 1.2, regularization −0.25 − 0.125 − 0.0625 − 0.5 − 0.0625 + 0.25 + 0.25 + 0.125
-        // = −0.375.
+        // task 1.2, regularization −0.25 − 0.125 − 0.0625 − 0.5 − 0.0625 + 0.25 + 0.25 + 0.25
+        // − 0.125 = −0.375.
         assert!((t.task() - 1.2).abs() < 1e-6);
         assert!((t.regularization() + 0.375).abs() < 1e-6);
         assert!((t.total() - 0.825).abs() < 1e-6);
@@ -121,7 +122,10 @@ mod tests {
                 assert_eq!(v, 0.25);
             }
             if *name == "gait_joint_reference" {
-                assert_eq!(v, 0.125);
+                assert_eq!(v, 0.25);
+            }
+            if *name == "joint_deviation" {
+                assert_eq!(v, -0.125);
             }
         }
     }

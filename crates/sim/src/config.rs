@@ -749,6 +749,20 @@ pub struct RewardConfig {
     /// a leg at the middle of its swing (Humanoid-Gym: 0.25 at the hip for its XBot).
     #[serde(skip_serializing_if = "is_default_swing")]
     pub gait_swing_amplitude_rad: f64,
+    /// Weights (≤ 0) of Isaac Lab's joint-deviation penalties (its H1 velocity task: −0.2,
+    /// −0.2, −0.1 beside a tracking weight of 1): Σ |q − q_default| over the hip yaw and roll
+    /// joints, over the shoulders and elbows, and at the torso — the joints the walk does not
+    /// need to move, logged together as the `joint_deviation` term. Why: nothing else pins
+    /// them, the clips hold them at the default pose (shoulder yaws 0 ± 0.007 rad), and the
+    /// policy's arms drift there (shoulder yaw +0.04 → −0.16 rad over runs BD/BK) — one
+    /// feature by which the discriminator tells it from the clips at 0.999 (BENCHMARKS,
+    /// session 34). Default 0, not written.
+    #[serde(skip_serializing_if = "is_default")]
+    pub joint_deviation_hip: f64,
+    #[serde(skip_serializing_if = "is_default")]
+    pub joint_deviation_arms: f64,
+    #[serde(skip_serializing_if = "is_default")]
+    pub joint_deviation_torso: f64,
 }
 
 const HUMANOID_GYM_SWING_RAD: f64 = 0.25;
@@ -797,12 +811,44 @@ impl Default for RewardConfig {
             gait_stance_fraction: UNITREE_STANCE_FRACTION,
             gait_joint_reference: 0.0,
             gait_swing_amplitude_rad: HUMANOID_GYM_SWING_RAD,
+            joint_deviation_hip: 0.0,
+            joint_deviation_arms: 0.0,
+            joint_deviation_torso: 0.0,
         }
     }
 }
 
 impl RewardConfig {
+    /// The joint-deviation weight of each joint (`JOINT_NAMES` order): hip yaw and roll,
+    /// torso, shoulders and elbows from their keys; hip pitch, knees and ankles 0.
+    pub fn joint_deviation_weights(&self) -> [f64; 19] {
+        let (h, t, a) = (
+            self.joint_deviation_hip,
+            self.joint_deviation_torso,
+            self.joint_deviation_arms,
+        );
+        [
+            h, h, 0.0, 0.0, 0.0, // left leg: hip yaw, roll, pitch, knee, ankle
+            h, h, 0.0, 0.0, 0.0, // right leg
+            t,   // torso
+            a, a, a, a, // left arm: shoulder pitch, roll, yaw, elbow
+            a, a, a, a, // right arm
+        ]
+    }
+
     fn validate(&self) -> Result<()> {
+        for (key, w) in [
+            ("rewards.joint_deviation_hip", self.joint_deviation_hip),
+            ("rewards.joint_deviation_arms", self.joint_deviation_arms),
+            ("rewards.joint_deviation_torso", self.joint_deviation_torso),
+        ] {
+            if !(w.is_finite() && w <= 0.0) {
+                return Err(config_err(
+                    key,
+                    format!("is {w}: a penalty weight must be ≤ 0 (Isaac Lab's H1: −0.2 hip and arms, −0.1 torso; 0: off)"),
+                ));
+            }
+        }
         non_negative("rewards.tracking_filter_s", self.tracking_filter_s)?;
         if let Some(tau) = self.yaw_tracking_filter_s {
             non_negative("rewards.yaw_tracking_filter_s", tau)?;
@@ -1433,6 +1479,27 @@ mod tests {
             "[rewards]\nyaw_tracking_sigma = 0.1\n",
         );
         assert_eq!(sigma.rewards.yaw_tracking_sigma, Some(0.1));
+    }
+
+    #[test]
+    fn the_joint_deviation_weights_are_penalties_written_only_when_on() {
+        let on = check_late_key(
+            &["joint_deviation"],
+            "[rewards]\njoint_deviation_hip = -0.2\njoint_deviation_arms = -0.2\njoint_deviation_torso = -0.1\n",
+        );
+        assert_eq!(on.rewards.joint_deviation_weights()[13], -0.2);
+        for bad in ["0.2", "nan"] {
+            let e = SimConfig::from_toml_str(
+                &format!("[rewards]\njoint_deviation_arms = {bad}\n"),
+                Path::new("x.toml"),
+            )
+            .unwrap_err()
+            .to_string();
+            assert!(
+                e.contains("rewards.joint_deviation_arms") && e.contains("≤ 0"),
+                "{e}"
+            );
+        }
     }
 
     #[test]

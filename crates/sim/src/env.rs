@@ -687,6 +687,11 @@ impl H1Env {
             feet_air_time: w.feet_air_time * self.step_air_time,
             gait_contact: w.gait_contact * self.step_gait_contact,
             gait_joint_reference: w.gait_joint_reference * self.step_gait_reference,
+            joint_deviation: rewards::joint_deviation(
+                q,
+                &shared.cfg.control.default_joint_pos_rad,
+                &w.joint_deviation_weights(),
+            ),
         };
         let mut out = StepResult {
             reward: terms.total() as f32,

@@ -4,9 +4,9 @@
 use serde::{Deserialize, Serialize};
 
 /// One step's reward terms, weighted, by name. The first six are SPEC §3's; `action_rate` and
-/// `feet_air_time` are borrowed from legged_gym, `gait_contact` from unitree_rl_gym and
-/// `gait_joint_reference` from Humanoid-Gym (SPEC §3 allows public recipes when the expert
-/// does not learn), and weigh 0 by default. The two tracking terms are the task reward (which
+/// `feet_air_time` are borrowed from legged_gym, `gait_contact` from unitree_rl_gym,
+/// `gait_joint_reference` from Humanoid-Gym and `joint_deviation` from Isaac Lab's H1 task
+/// (SPEC §3 allows public recipes when the expert does not learn), and weigh 0 by default. The two tracking terms are the task reward (which
 /// AMP blends with the style reward); the rest regularize. `T` is f64 while the env computes
 /// them, f32 in the vector env's buffers.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -21,11 +21,12 @@ pub struct RewardTerms<T = f32> {
     pub feet_air_time: T,
     pub gait_contact: T,
     pub gait_joint_reference: T,
+    pub joint_deviation: T,
 }
 
 /// The names of `RewardTerms`' fields, in the order of `to_array` and of the vector env's
 /// `reward_terms` buffer (and the config's `[env.rewards]` keys).
-pub const REWARD_TERM_NAMES: [&str; 10] = [
+pub const REWARD_TERM_NAMES: [&str; 11] = [
     "tracking_lin_vel",
     "tracking_ang_vel",
     "dof_pos_limits",
@@ -36,6 +37,7 @@ pub const REWARD_TERM_NAMES: [&str; 10] = [
     "feet_air_time",
     "gait_contact",
     "gait_joint_reference",
+    "joint_deviation",
 ];
 pub const NUM_REWARD_TERMS: usize = REWARD_TERM_NAMES.len();
 
@@ -53,6 +55,7 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
             self.feet_air_time,
             self.gait_contact,
             self.gait_joint_reference,
+            self.joint_deviation,
         ]
     }
 
@@ -70,6 +73,7 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
             feet_air_time: v[7],
             gait_contact: v[8],
             gait_joint_reference: v[9],
+            joint_deviation: v[10],
         }
     }
 
@@ -85,6 +89,7 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
             feet_air_time: f(self.feet_air_time),
             gait_contact: f(self.gait_contact),
             gait_joint_reference: f(self.gait_joint_reference),
+            joint_deviation: f(self.joint_deviation),
         }
     }
 
@@ -142,6 +147,16 @@ pub fn lin_vel_tracking(
 /// kernel(|ω̂ − ω|): paper eq. 1, yaw part (unweighted).
 pub fn ang_vel_tracking(kernel: TrackingKernel, sigma: f64, cmd_yaw: f64, yaw_rate: f64) -> f64 {
     kernel.eval((cmd_yaw - yaw_rate).abs(), sigma)
+}
+
+/// Σ_j w_j |q_j − q_default_j| (Isaac Lab's `joint_deviation_l1`, weighted per joint; a
+/// penalty when the weights are ≤ 0).
+pub fn joint_deviation(q: &[f64], q_default: &[f64], weights: &[f64]) -> f64 {
+    q.iter()
+        .zip(q_default)
+        .zip(weights)
+        .map(|((q, q0), w)| w * (q - q0).abs())
+        .sum()
 }
 
 /// Σ distance beyond the soft joint limits (rad); soft limits shrink each range about its
@@ -290,6 +305,37 @@ pub fn feet_air_time_positive_biped(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn joint_deviation_weighs_each_joint_s_distance_from_the_default_pose() {
+        let cfg = crate::config::RewardConfig {
+            joint_deviation_hip: -0.2,
+            joint_deviation_arms: -0.1,
+            joint_deviation_torso: -0.5,
+            ..Default::default()
+        };
+        let w = cfg.joint_deviation_weights();
+        let q0 = crate::config::ControlConfig::default().default_joint_pos_rad;
+        assert_eq!(joint_deviation(&q0, &q0, &w), 0.0);
+        // Left shoulder yaw (13) 0.16 rad off, right hip roll (6) −0.1, torso (10) 0.2, and a
+        // knee (3) bent 0.5 further, which no key weighs.
+        let mut q = q0;
+        q[13] -= 0.16;
+        q[6] -= 0.1;
+        q[10] += 0.2;
+        q[3] += 0.5;
+        let want = -0.1 * 0.16 - 0.2 * 0.1 - 0.5 * 0.2;
+        assert!((joint_deviation(&q, &q0, &w) - want).abs() < 1e-12);
+        for (j, name) in crate::JOINT_NAMES.iter().enumerate() {
+            let expect = match *name {
+                n if n.contains("hip_yaw") || n.contains("hip_roll") => -0.2,
+                n if n.contains("shoulder") || n.contains("elbow") => -0.1,
+                "torso" => -0.5,
+                _ => 0.0,
+            };
+            assert_eq!(w[j], expect, "{name}");
+        }
+    }
 
     #[test]
     fn positive_biped_air_time_pays_single_stance_only_capped() {
