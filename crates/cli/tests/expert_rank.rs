@@ -165,6 +165,19 @@ fn train_with_rank_writes_the_best_snapshot_and_its_table() {
             );
         }
     }
+    // Every single feature, named; each group's best is the most separable of its own.
+    let feats = f["features"].as_array().unwrap();
+    assert_eq!(feats.len(), 114);
+    assert_eq!(feats[70]["name"], "s'.joint_pos[13] left_shoulder_yaw");
+    let acc = |i: usize| feats[i]["threshold_accuracy"].as_f64().unwrap();
+    for g in f["policy_vs_reference"].as_array().unwrap() {
+        let best = g["best_feature"].as_u64().unwrap() as usize;
+        assert_eq!(
+            g["best_threshold_accuracy"].as_f64().unwrap(),
+            acc(best),
+            "{g}"
+        );
+    }
     // `expert rank --best` redoes that ranking from the run's own config (all cached here).
     let again = drdp(&["expert", "rank", "run", "--best", "--threads", "1"], &d);
     assert_eq!(again, table);
