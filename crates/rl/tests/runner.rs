@@ -482,13 +482,13 @@ fn the_quick_expert_config_is_one_command_from_scratch() {
     // Once the walk is learned, the polish (run BH: noise capped, kernel narrowed, from 2000
     // in run BX), then the step-size anneal (run BK: a smaller KL target for the last updates).
     let polish = 2000;
-    let sigma = |i| c.env_at(i).unwrap().rewards.tracking_sigma;
-    assert!(sigma(polish) < sigma(700) && c.max_noise_std_at(polish) > 0.0);
+    let rewards = |i| c.env_at(i).unwrap().rewards;
+    assert!(rewards(polish).tracking_sigma < rewards(700).tracking_sigma);
+    assert!(c.max_noise_std_at(polish) > 0.0);
     assert_eq!(c.max_noise_std_at(polish - 1), 0.0);
     assert!(c.desired_kl_at(c.runner.iterations - 1) < c.desired_kl_at(polish));
     // The yaw term weighs as much as the linear one until the polish (run BV: under half the
     // weight the penalized runs never turned in place), half as much in it (run BX).
-    let rewards = |i| c.env_at(i).unwrap().rewards;
     assert_eq!(rewards(0).tracking_ang_vel, rewards(0).tracking_lin_vel);
     assert!(rewards(polish).tracking_ang_vel < rewards(polish - 1).tracking_ang_vel);
     // The joint-deviation penalties (run BQ), the hip's lifted in the polish (run BT).
