@@ -170,9 +170,13 @@ pub fn probe_accuracy(
     };
     let (p_train, p_test) = split(&p, &mut rng);
     let (r_train, r_test) = split(&r, &mut rng);
-    tch::manual_seed(seed as i64);
-    let vs = tch::nn::VarStore::new(tch::Device::Cpu);
-    let disc = crate::networks::Discriminator::new(&vs.root(), k as i64, hidden);
+    // The initialization is the only draw from libtorch's one generator: held for it, so a
+    // run initializing in another thread of the process cannot interleave (drdp_nn::rng).
+    let (vs, disc) = drdp_nn::seeded(seed as i64, || {
+        let vs = tch::nn::VarStore::new(tch::Device::Cpu);
+        let disc = crate::networks::Discriminator::new(&vs.root(), k as i64, hidden);
+        (vs, disc)
+    });
     let mut opt = {
         use tch::nn::OptimizerConfig;
         tch::nn::Adam::default().build(&vs, 3e-4).expect("adam")
@@ -400,8 +404,11 @@ impl TrainedDiscriminator {
         let tensors = crate::checkpoint::read_tensors(&file)?;
         let vs = tch::nn::VarStore::new(tch::Device::Cpu);
         let input = amp.disc_input();
-        let disc =
-            crate::networks::Discriminator::new(&vs.root(), input.width() as i64, &amp.disc_hidden);
+        // Built under the generator's lock: its throw-away initialization draws from the one
+        // generator a concurrent seeded run is drawing its own from (drdp_nn::rng).
+        let disc = drdp_nn::seeded(0, || {
+            crate::networks::Discriminator::new(&vs.root(), input.width() as i64, &amp.disc_hidden)
+        });
         drdp_nn::weights::copy_named(
             &tensors,
             vs.variables(),
@@ -486,12 +493,11 @@ mod tests {
     fn a_probe_separates_what_differs_and_only_that() {
         // Policy and reference pairs equal in every feature but one: the probe that sees that
         // feature separates them, the one that does not stays near chance.
-        let _g = drdp_nn::rng::hold(5);
         let w = 2 * AMP_FEATURE_DIM;
         let n = 3000;
-        let r = Vec::<f32>::try_from(Tensor::randn([n * w as i64], tch::kind::FLOAT_CPU)).unwrap();
-        let mut p =
-            Vec::<f32>::try_from(Tensor::randn([n * w as i64], tch::kind::FLOAT_CPU)).unwrap();
+        // Drawn under the generator's lock, released before the probes take it themselves.
+        let draw = || Vec::<f32>::try_from(Tensor::randn([n * w as i64], tch::kind::FLOAT_CPU));
+        let (r, mut p) = drdp_nn::seeded(5, || (draw().unwrap(), draw().unwrap()));
         for row in p.chunks_mut(w) {
             row[3] += 3.0;
         }

@@ -114,13 +114,18 @@ impl ExpertPolicy {
     pub fn load(dir: &Path) -> Result<ExpertPolicy, CheckpointError> {
         let (dir, meta) = read_policy_meta(dir)?;
         let mut vs = nn::VarStore::new(Device::Cpu);
-        let actor = mlp(
-            vs.root() / "actor",
-            meta.actor_input_dim() as i64,
-            &meta.hidden,
-            meta.act_dim as i64,
-            Activation::Elu,
-        );
+        // Built under the generator's lock: its throw-away initialization (the weights are
+        // loaded over it) draws from the one generator a concurrent seeded run is drawing its
+        // own from, and would change that run's numbers (drdp_nn::rng).
+        let actor = drdp_nn::seeded(0, || {
+            mlp(
+                vs.root() / "actor",
+                meta.actor_input_dim() as i64,
+                &meta.hidden,
+                meta.act_dim as i64,
+                Activation::Elu,
+            )
+        });
         let wf = dir.join("policy.safetensors");
         drdp_nn::weights::load_into(&vs, &wf).map_err(|m| err(&wf, m))?;
         vs.freeze();

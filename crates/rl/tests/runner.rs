@@ -867,3 +867,44 @@ fn a_gated_clock_is_saved_with_its_gate_and_hidden_at_speed() {
     std::fs::remove_dir_all(&a).ok();
     std::fs::remove_dir_all(&b).ok();
 }
+
+/// libtorch has one random generator per process: loading a policy (its throw-away
+/// initialization draws from it) in another thread while a run initializes its networks must
+/// not change that run's numbers. Before the loaders took the generator's lock, two tests
+/// doing this in parallel made `a_low_passed_run_resumes_exactly…` fail now and then.
+#[test]
+fn loading_policies_in_another_thread_leaves_a_run_unchanged() {
+    let assets = default_assets_dir();
+    let mut cfg = tiny();
+    cfg.runner.iterations = 1;
+    let alone = dir("rng-alone");
+    Runner::new(cfg.clone(), &alone, &assets)
+        .unwrap()
+        .run(|_| {})
+        .unwrap();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let loader = {
+        let (stop, policy) = (stop.clone(), alone.join("policy"));
+        std::thread::spawn(move || {
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                ExpertPolicy::load(&policy).unwrap();
+            }
+        })
+    };
+    for k in 0..3 {
+        let beside = dir(&format!("rng-beside-{k}"));
+        Runner::new(cfg.clone(), &beside, &assets)
+            .unwrap()
+            .run(|_| {})
+            .unwrap();
+        assert_eq!(
+            metrics(&alone),
+            metrics(&beside),
+            "run {k} beside the loads"
+        );
+        std::fs::remove_dir_all(&beside).ok();
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    loader.join().unwrap();
+    std::fs::remove_dir_all(&alone).ok();
+}
