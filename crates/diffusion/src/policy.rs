@@ -133,7 +133,7 @@ impl DpPolicy {
     ) -> Result<DpPolicy, CheckpointError> {
         let meta = read_checkpoint_meta(dir)?;
         let mut vs = nn::VarStore::new(Device::Cpu);
-        let model = Denoiser::new(&vs.root(), &meta.train.model);
+        let model = drdp_nn::rng::building_to_load(|| Denoiser::new(&vs.root(), &meta.train.model));
         let wf = dir.join("model.safetensors");
         drdp_nn::weights::load_into(&vs, &wf).map_err(|m| cerr(&wf, m))?;
         vs.freeze();

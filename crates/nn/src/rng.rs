@@ -20,6 +20,13 @@ pub fn seeded<R>(seed: i64, f: impl FnOnce() -> R) -> R {
     f()
 }
 
+/// Builds a network whose weights are loaded over right after (a checkpoint's): its
+/// throw-away initialization still draws from the one generator, so it too must hold it, or
+/// a seeded run initializing in another thread of the process gets other numbers.
+pub fn building_to_load<R>(build: impl FnOnce() -> R) -> R {
+    seeded(0, build)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -404,9 +404,7 @@ impl TrainedDiscriminator {
         let tensors = crate::checkpoint::read_tensors(&file)?;
         let vs = tch::nn::VarStore::new(tch::Device::Cpu);
         let input = amp.disc_input();
-        // Built under the generator's lock: its throw-away initialization draws from the one
-        // generator a concurrent seeded run is drawing its own from (drdp_nn::rng).
-        let disc = drdp_nn::seeded(0, || {
+        let disc = drdp_nn::rng::building_to_load(|| {
             crate::networks::Discriminator::new(&vs.root(), input.width() as i64, &amp.disc_hidden)
         });
         drdp_nn::weights::copy_named(

@@ -114,10 +114,7 @@ impl ExpertPolicy {
     pub fn load(dir: &Path) -> Result<ExpertPolicy, CheckpointError> {
         let (dir, meta) = read_policy_meta(dir)?;
         let mut vs = nn::VarStore::new(Device::Cpu);
-        // Built under the generator's lock: its throw-away initialization (the weights are
-        // loaded over it) draws from the one generator a concurrent seeded run is drawing its
-        // own from, and would change that run's numbers (drdp_nn::rng).
-        let actor = drdp_nn::seeded(0, || {
+        let actor = drdp_nn::rng::building_to_load(|| {
             mlp(
                 vs.root() / "actor",
                 meta.actor_input_dim() as i64,
