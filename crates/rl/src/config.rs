@@ -29,8 +29,9 @@ pub struct ExpertConfig {
 /// `runner.checkpoint_every`), where every env restarts anyway, so a resumed run meets the
 /// same settings at the same iteration. `control` and `physics` cannot change mid-run.
 /// A stage may also set the exploration-noise cap (`ppo.max_noise_std`), the KL target of
-/// the adaptive learning rate (`ppo.desired_kl`) and the task's share of the AMP reward
-/// (`amp.task_lerp`); a stage without one keeps the value before it.
+/// the adaptive learning rate (`ppo.desired_kl`), the task's share of the AMP reward
+/// (`amp.task_lerp`) and the discriminator's instance noise (`amp.input_noise_std`); a stage
+/// without one keeps the value before it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CurriculumStage {
@@ -65,19 +66,26 @@ impl StagePpo {
     }
 }
 
-/// The AMP settings a curriculum stage may change (`amp.task_lerp = 0.6`): the blend of style
-/// and task reward, which a stage may shift once the prior has shaped the gait. The
+/// The AMP settings a curriculum stage may change (`amp.task_lerp = 0.6`,
+/// `amp.input_noise_std = 2.0`): the blend of style and task reward, which a stage may shift
+/// once the prior has shaped the gait, and the discriminator's instance noise. The
 /// discriminator keeps training either way, so its accuracy and the style reward stay logged.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StageAmp {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub task_lerp: Option<f64>,
+    /// Wide instance noise from the start keeps the mean-action walk from forming (run E:
+    /// σ 2 stands still), while a walk already learned survives it (probe BM); so a stage
+    /// may widen it once the walk is there, to blur what the discriminator tells the policy
+    /// by in the second half of a run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_noise_std: Option<f64>,
 }
 
 impl StageAmp {
     fn is_empty(&self) -> bool {
-        self.task_lerp.is_none()
+        self.task_lerp.is_none() && self.input_noise_std.is_none()
     }
 }
 
@@ -446,6 +454,15 @@ impl ExpertConfig {
         self.staged_at(iteration, self.amp.task_lerp, |s| s.amp.task_lerp)
     }
 
+    /// The standard deviation of the discriminator's instance noise after checkpoint
+    /// `iteration` (0: none): the last stage at or before it that sets one, else
+    /// `amp.input_noise_std`.
+    pub fn input_noise_std_at(&self, iteration: usize) -> f64 {
+        self.staged_at(iteration, self.amp.input_noise_std, |s| {
+            s.amp.input_noise_std
+        })
+    }
+
     /// A non-env setting a stage may change, after checkpoint `iteration`: the last stage at
     /// or before it that sets it (`pick`), else `base`.
     fn staged_at(
@@ -566,8 +583,12 @@ impl ExpertConfig {
         if !(a.min_feature_std >= 0.0 && a.min_feature_std.is_finite()) {
             return bad("amp.min_feature_std", "must be ≥ 0 (0: no floor)");
         }
-        if !(a.input_noise_std >= 0.0 && a.input_noise_std.is_finite()) {
-            return bad("amp.input_noise_std", "must be ≥ 0 (0: no instance noise)");
+        for (key, v) in self.staged_values("amp.input_noise_std", a.input_noise_std, |c| {
+            c.amp.input_noise_std
+        }) {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(&key, "must be ≥ 0 (0: no instance noise)");
+            }
         }
         if !(0.0..=1.0).contains(&a.feature_filter_s) {
             return bad(

@@ -718,7 +718,7 @@ impl Runner {
     fn update(&mut self) -> crate::learner::UpdateStats {
         let (lib, rb, rng) = (self.library.clone(), self.replay.as_ref(), &mut self.rng);
         let amp_norm = self.amp_norm.clone();
-        let noise_std = self.cfg.amp.input_noise_std as f32;
+        let noise_std = self.cfg.input_noise_std_at(self.iteration) as f32;
         let (true, Some(lib), Some(rb), Some(norm)) = (self.cfg.amp.enabled, lib, rb, amp_norm)
         else {
             return self.learner.update(&self.storage, rng, None);

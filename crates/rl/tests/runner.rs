@@ -264,8 +264,9 @@ fn extra_clips_join_the_reference_set_under_their_names() {
 
 /// `tiny` with a curriculum: from checkpoint 2 on, a strong action-rate penalty, commands
 /// only backward, the exploration noise capped at σ 0.3 (it starts at 1), a KL target so small
-/// that the adaptive learning rate falls at every minibatch, and the task's share of the AMP
-/// reward raised; the noise is correlated in time.
+/// that the adaptive learning rate falls at every minibatch, the task's share of the AMP
+/// reward raised and instance noise on the discriminator's inputs (none before); the
+/// exploration noise is correlated in time.
 fn with_curriculum() -> ExpertConfig {
     let mut c = tiny();
     // AR(1) exploration noise: restarted with the envs, so the resume below stays exact.
@@ -279,6 +280,7 @@ fn with_curriculum() -> ExpertConfig {
         ppo.max_noise_std = 0.3
         ppo.desired_kl = 1e-9
         amp.task_lerp = 0.9
+        amp.input_noise_std = 3.0
         "#,
     )
     .unwrap()
@@ -310,6 +312,10 @@ fn a_curriculum_stage_begins_at_its_checkpoint_and_resumes_exactly() {
     assert_eq!(
         (cfg.desired_kl_at(1), cfg.desired_kl_at(2)),
         (cfg.ppo.desired_kl, 1e-9)
+    );
+    assert_eq!(
+        (cfg.input_noise_std_at(1), cfg.input_noise_std_at(2)),
+        (0.0, 3.0)
     );
     let mix = |i| drdp_rl::reward::RewardMix::at(&cfg, i);
     let terms = drdp_sim::RewardTerms {
@@ -364,6 +370,23 @@ fn a_curriculum_stage_begins_at_its_checkpoint_and_resumes_exactly() {
         .collect();
     let expected = (lr[1] / 1.5f64.powi(6)).max(1e-5);
     assert!((lr[3] - expected).abs() < 1e-12, "{lr:?}");
+    // The discriminator trains on noised rows from the stage on: before it the accuracies
+    // on its batches are the noise-free ones, after it they are not.
+    let accuracies = |v: &serde_json::Value| {
+        let u = &v["update"];
+        let f = |k: &str| u[k].as_f64().unwrap();
+        (
+            (f("disc_policy_accuracy"), f("disc_expert_accuracy")),
+            (
+                f("disc_policy_accuracy_clean"),
+                f("disc_expert_accuracy_clean"),
+            ),
+        )
+    };
+    for (i, v) in m.iter().enumerate() {
+        let (noisy, clean) = accuracies(v);
+        assert_eq!(noisy == clean, i < 2, "iteration {}: {noisy:?} {clean:?}", i + 1);
+    }
 
     // Killed at the stage's checkpoint and resumed: the same run.
     let b = dir("curriculum-b");
@@ -418,6 +441,11 @@ fn a_bad_curriculum_is_a_clear_error() {
     let e = err(&|c| c.curriculum[0].amp.task_lerp = Some(1.5));
     assert!(
         e.contains("curriculum.amp.task_lerp") && e.contains("[0, 1]"),
+        "{e}"
+    );
+    let e = err(&|c| c.curriculum[0].amp.input_noise_std = Some(-1.0));
+    assert!(
+        e.contains("curriculum.amp.input_noise_std") && e.contains("≥ 0"),
         "{e}"
     );
     let e = err(&|c| c.ppo.noise_correlation = 1.0);
