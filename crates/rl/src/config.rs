@@ -204,6 +204,15 @@ pub struct PpoConfig {
     /// critic keeps its one privileged frame.
     #[serde(skip_serializing_if = "crate::history::is_one_frame")]
     pub obs_history: usize,
+    /// The matrix products of every network the learner trains — actor, critic and the AMP
+    /// discriminator, in the rollout's forward passes and in the update — in bf16 with f32
+    /// accumulation and f32 weights (`drdp_rl::networks::linear`). Both halves of the PPO
+    /// ratio go through the same products, so it is exactly 1 before a policy moves; the
+    /// saved policy still runs in f32 (the ranking and every evaluation judge it so). Why:
+    /// the update and the style scoring are about half of a run's time on the 2 cores, and
+    /// this CPU multiplies in bf16 ~2× faster (AMX: ~10×). Default off (f32).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub bf16_matmul: bool,
 }
 
 impl Default for PpoConfig {
@@ -232,6 +241,7 @@ impl Default for PpoConfig {
             symmetry_coef: 0.0,
             symmetry_augmentation: false,
             obs_history: 1,
+            bf16_matmul: false,
         }
     }
 }

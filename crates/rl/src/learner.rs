@@ -161,6 +161,10 @@ impl Learner {
             action_mirror: None,
             max_noise_std: cfg.max_noise_std,
         };
+        learner.ac.bf16 = cfg.bf16_matmul;
+        if let Some(d) = learner.disc.as_mut() {
+            d.bf16 = cfg.bf16_matmul;
+        }
         learner.clamp_noise_std();
         learner
     }

@@ -3,7 +3,7 @@
 //! (`actor.0.weight`, `critic.4.bias`, `disc.trunk.2.weight`, …) so a Python user can load
 //! the safetensors checkpoint into an equivalent `nn.Sequential`.
 use tch::nn::{self, Module};
-use tch::Tensor;
+use tch::{Kind, Tensor};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Activation {
@@ -24,14 +24,60 @@ pub fn torch_linear(p: nn::Path, fan_in: i64, fan_out: i64, gain: f64) -> nn::Li
     nn::linear(p, fan_in, fan_out, cfg)
 }
 
-/// An MLP as an `nn::Sequential` of Linear/activation pairs, numbered as in PyTorch.
-pub fn mlp(
-    p: nn::Path,
-    input: i64,
-    hidden: &[i64],
-    output: i64,
+/// `l(x)`, with the matrix product in bf16 when `bf16`: input, weight and bias cast down,
+/// the product accumulated in f32 by oneDNN and cast back up; gradients reach the f32
+/// weights through the casts, so the optimizer keeps its f32 master copy. On CPUs with
+/// AVX-512 BF16 (or AMX) tiles the products run ~2× (~10×) faster than in f32 (BENCHMARKS,
+/// session 38), at bf16's ~3 significant digits in each product's inputs.
+pub fn linear(l: &nn::Linear, x: &Tensor, bf16: bool) -> Tensor {
+    match (bf16, &l.bs) {
+        (true, Some(b)) => x
+            .to_kind(Kind::BFloat16)
+            .linear(
+                &l.ws.to_kind(Kind::BFloat16),
+                Some(&b.to_kind(Kind::BFloat16)),
+            )
+            .to_kind(Kind::Float),
+        (true, None) => x
+            .to_kind(Kind::BFloat16)
+            .linear::<Tensor>(&l.ws.to_kind(Kind::BFloat16), None)
+            .to_kind(Kind::Float),
+        (false, _) => l.forward(x),
+    }
+}
+
+/// A multilayer perceptron, its layers numbered as in PyTorch's `nn.Sequential` of
+/// Linear/activation pairs (`0`, `2`, `4`, …).
+#[derive(Debug)]
+pub struct Mlp {
+    hidden: Vec<nn::Linear>,
+    out: nn::Linear,
     act: Activation,
-) -> nn::Sequential {
+}
+
+impl Mlp {
+    /// The forward pass, its matrix products in bf16 when `bf16` (see `linear`).
+    pub fn forward_with(&self, x: &Tensor, bf16: bool) -> Tensor {
+        let mut h = x.shallow_clone();
+        for l in &self.hidden {
+            h = linear(l, &h, bf16);
+            h = match self.act {
+                Activation::Elu => h.elu(),
+                Activation::Relu => h.relu(),
+            };
+        }
+        linear(&self.out, &h, bf16)
+    }
+}
+
+impl Module for Mlp {
+    fn forward(&self, x: &Tensor) -> Tensor {
+        self.forward_with(x, false)
+    }
+}
+
+/// An MLP of Linear/activation pairs, numbered as in PyTorch.
+pub fn mlp(p: nn::Path, input: i64, hidden: &[i64], output: i64, act: Activation) -> Mlp {
     mlp_with_output_gain(p, input, hidden, output, act, 1.0)
 }
 
@@ -44,26 +90,27 @@ pub fn mlp_with_output_gain(
     output: i64,
     act: Activation,
     out_gain: f64,
-) -> nn::Sequential {
-    let mut seq = nn::seq();
+) -> Mlp {
+    let mut layers = Vec::with_capacity(hidden.len());
     let mut d = input;
-    let mut idx = 0;
-    for &h in hidden {
-        seq = seq.add(torch_linear(&p / idx.to_string(), d, h, 1.0));
-        seq = match act {
-            Activation::Elu => seq.add_fn(|x| x.elu()),
-            Activation::Relu => seq.add_fn(|x| x.relu()),
-        };
-        idx += 2;
+    for (i, &h) in hidden.iter().enumerate() {
+        layers.push(torch_linear(&p / (2 * i).to_string(), d, h, 1.0));
         d = h;
     }
-    seq.add(torch_linear(&p / idx.to_string(), d, output, out_gain))
+    let out = torch_linear(&p / (2 * hidden.len()).to_string(), d, output, out_gain);
+    Mlp {
+        hidden: layers,
+        out,
+        act,
+    }
 }
 
 pub struct ActorCritic {
-    pub actor: nn::Sequential,
-    pub critic: nn::Sequential,
+    pub actor: Mlp,
+    pub critic: Mlp,
     pub log_std: Tensor,
+    /// Matrix products in bf16 (`ppo.bf16_matmul`; see `linear`).
+    pub bf16: bool,
 }
 
 impl ActorCritic {
@@ -89,17 +136,20 @@ impl ActorCritic {
             actor,
             critic,
             log_std,
+            bf16: false,
         }
     }
 
     /// Mean action for normalized observations `[B, obs]`.
     pub fn mean(&self, obs: &Tensor) -> Tensor {
-        self.actor.forward(obs)
+        self.actor.forward_with(obs, self.bf16)
     }
 
     /// V(s) for normalized privileged observations `[B, critic]` → `[B]`.
     pub fn value(&self, critic_obs: &Tensor) -> Tensor {
-        self.critic.forward(critic_obs).squeeze_dim(-1)
+        self.critic
+            .forward_with(critic_obs, self.bf16)
+            .squeeze_dim(-1)
     }
 
     /// log π(a|s) summed over action dimensions, and the entropy, for Gaussian (mean, log_std).
@@ -128,25 +178,80 @@ pub fn gaussian_log_prob_entropy(
 
 /// The AMP discriminator: ReLU trunk on (s, s′), then a linear head to one score.
 pub struct Discriminator {
-    pub trunk: nn::Sequential,
+    pub trunk: Vec<nn::Linear>,
     pub head: nn::Linear,
+    /// Matrix products in bf16 (`ppo.bf16_matmul`; see `linear`).
+    pub bf16: bool,
 }
 
 impl Discriminator {
     pub fn new(vs: &nn::Path, input: i64, hidden: &[i64]) -> Discriminator {
         let p = vs / "disc";
-        let mut trunk = nn::seq();
+        let mut trunk = Vec::with_capacity(hidden.len());
         let mut d = input;
         for (i, &h) in hidden.iter().enumerate() {
-            trunk = trunk
-                .add(torch_linear(&p / "trunk" / (2 * i).to_string(), d, h, 1.0))
-                .add_fn(|x| x.relu());
+            trunk.push(torch_linear(&p / "trunk" / (2 * i).to_string(), d, h, 1.0));
             d = h;
         }
         let head = torch_linear(&p / "head", d, 1, 1.0);
-        Discriminator { trunk, head }
+        Discriminator {
+            trunk,
+            head,
+            bf16: false,
+        }
     }
     pub fn forward(&self, x: &Tensor) -> Tensor {
-        self.head.forward(&self.trunk.forward(x)).squeeze_dim(-1)
+        let mut h = x.shallow_clone();
+        for l in &self.trunk {
+            h = linear(l, &h, self.bf16).relu();
+        }
+        linear(&self.head, &h, self.bf16).squeeze_dim(-1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::{Device, Kind};
+
+    /// bf16 products give the f32 forward to bf16's precision, differ from it, and train the
+    /// f32 weights (their gradients close to the f32 ones).
+    #[test]
+    fn bf16_products_are_close_to_f32_and_reach_the_f32_weights() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let net = drdp_nn::seeded(3, || {
+            mlp(vs.root() / "m", 40, &[64, 32], 5, Activation::Elu)
+        });
+        let x = drdp_nn::seeded(4, || Tensor::randn([256, 40], (Kind::Float, Device::Cpu)));
+        let (f, b) = (net.forward_with(&x, false), net.forward_with(&x, true));
+        assert_eq!(b.kind(), Kind::Float);
+        let scale = f.abs().max().double_value(&[]);
+        let err = (&f - &b).abs().max().double_value(&[]);
+        assert!(err > 0.0, "the bf16 path must not be the f32 one");
+        assert!(err < 0.02 * scale, "max error {err} at scale {scale}");
+        let grads = |bf16: bool| {
+            for (_, t) in vs.variables() {
+                let mut g = t.grad();
+                if g.defined() {
+                    let _ = g.zero_();
+                }
+            }
+            net.forward_with(&x, bf16)
+                .square()
+                .sum(Kind::Float)
+                .backward();
+            vs.variables()
+                .into_iter()
+                .map(|(n, t)| (n, t.grad().copy()))
+                .collect::<std::collections::BTreeMap<_, _>>()
+        };
+        let (gf, gb) = (grads(false), grads(true));
+        assert_eq!(gf.len(), 6);
+        for (n, g) in &gf {
+            let h = &gb[n];
+            assert_eq!(h.kind(), Kind::Float, "{n}");
+            let rel = (g - h).norm().double_value(&[]) / g.norm().double_value(&[]);
+            assert!(rel < 0.05, "{n}: relative gradient error {rel}");
+        }
     }
 }

@@ -83,7 +83,7 @@ pub fn read_policy_meta(dir: &Path) -> Result<(PathBuf, PolicyMeta), CheckpointE
 
 pub struct ExpertPolicy {
     vs: nn::VarStore,
-    actor: nn::Sequential,
+    actor: crate::networks::Mlp,
     norm: Normalizer,
     pub meta: PolicyMeta,
     /// The env config the expert was trained with (action scale, default pose, gains).

@@ -385,7 +385,12 @@ fn a_curriculum_stage_begins_at_its_checkpoint_and_resumes_exactly() {
     };
     for (i, v) in m.iter().enumerate() {
         let (noisy, clean) = accuracies(v);
-        assert_eq!(noisy == clean, i < 2, "iteration {}: {noisy:?} {clean:?}", i + 1);
+        assert_eq!(
+            noisy == clean,
+            i < 2,
+            "iteration {}: {noisy:?} {clean:?}",
+            i + 1
+        );
     }
 
     // Killed at the stage's checkpoint and resumed: the same run.
@@ -402,6 +407,47 @@ fn a_curriculum_stage_begins_at_its_checkpoint_and_resumes_exactly() {
     assert_eq!(metrics(&a), metrics(&b));
     std::fs::remove_dir_all(&a).ok();
     std::fs::remove_dir_all(&b).ok();
+}
+
+/// `ppo.bf16_matmul`: a run whose products are bf16 is its own deterministic run — killed
+/// and resumed, the same — and not the f32 one, though close to it at the start.
+#[test]
+fn a_run_with_bf16_products_resumes_exactly_and_stays_near_the_f32_run() {
+    let assets = default_assets_dir();
+    let mut cfg = tiny();
+    cfg.ppo.bf16_matmul = true;
+    let a = dir("bf16-a");
+    Runner::new(cfg.clone(), &a, &assets)
+        .unwrap()
+        .run(|_| {})
+        .unwrap();
+    let b = dir("bf16-b");
+    let mut first = cfg.clone();
+    first.runner.iterations = 2;
+    Runner::new(first, &b, &assets)
+        .unwrap()
+        .run(|_| {})
+        .unwrap();
+    let mut r = Runner::resume(&b, &assets).unwrap();
+    r.cfg.runner.iterations = 4;
+    r.run(|_| {}).unwrap();
+    assert_eq!(metrics(&a), metrics(&b));
+    let c = dir("bf16-f32");
+    Runner::new(tiny(), &c, &assets)
+        .unwrap()
+        .run(|_| {})
+        .unwrap();
+    let (mb, mf) = (metrics(&a), metrics(&c));
+    assert_ne!(mb, mf, "the switch must change the products");
+    let value_loss = |m: &[serde_json::Value]| m[0]["update"]["value_loss"].as_f64().unwrap();
+    let (vb, vf) = (value_loss(&mb), value_loss(&mf));
+    assert!(
+        (vb - vf).abs() < 0.1 * vf.abs(),
+        "value loss {vb} against {vf}"
+    );
+    for d in [a, b, c] {
+        std::fs::remove_dir_all(&d).ok();
+    }
 }
 
 #[test]
