@@ -3,7 +3,7 @@
 //! cast down, f32 accumulation), on libtorch's CPU kernels: `cargo run --release -p drdp-rl
 //! --example mlp_step_bench -- [batch] [threads]`.
 use std::time::Instant;
-use tch::{nn, nn::Module, Device, Kind, Tensor};
+use tch::{nn, Device, Kind, Tensor};
 
 fn lin(x: &Tensor, w: &Tensor, b: &Tensor, bf16: bool) -> Tensor {
     if bf16 {
@@ -80,5 +80,4 @@ fn main() {
             times[0]
         );
     }
-    let _ = layers.iter().flatten().map(|l| l.forward(&obs)).count();
 }

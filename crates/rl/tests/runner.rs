@@ -416,22 +416,7 @@ fn a_run_with_bf16_products_resumes_exactly_and_stays_near_the_f32_run() {
     let assets = default_assets_dir();
     let mut cfg = tiny();
     cfg.ppo.bf16_matmul = true;
-    let a = dir("bf16-a");
-    Runner::new(cfg.clone(), &a, &assets)
-        .unwrap()
-        .run(|_| {})
-        .unwrap();
-    let b = dir("bf16-b");
-    let mut first = cfg.clone();
-    first.runner.iterations = 2;
-    Runner::new(first, &b, &assets)
-        .unwrap()
-        .run(|_| {})
-        .unwrap();
-    let mut r = Runner::resume(&b, &assets).unwrap();
-    r.cfg.runner.iterations = 4;
-    r.run(|_| {}).unwrap();
-    assert_eq!(metrics(&a), metrics(&b));
+    let (a, b, _) = straight_and_resumed(&cfg, "bf16");
     let c = dir("bf16-f32");
     Runner::new(tiny(), &c, &assets)
         .unwrap()
