@@ -198,6 +198,8 @@ fn train(a: TrainArgs) -> Result<()> {
     let device = drdp_nn::device::select(&a.device).map_err(anyhow::Error::msg)?;
     if device != tch::Device::Cpu {
         eprintln!("training on {device:?}");
+    } else if cfg.bf16_matmul {
+        crate::warn_if_bf16_is_emulated("bf16_matmul");
     }
     let trainer = Trainer::with_device(cfg, data, device)?;
     // With `epochs`, the trainer fixed the steps from the dataset's size.

@@ -224,12 +224,8 @@ fn train(a: TrainArgs) -> Result<()> {
     if let Some(n) = a.iterations {
         runner.cfg.runner.iterations = n;
     }
-    if runner.cfg.ppo.bf16_matmul && !cpu_multiplies_bf16() {
-        eprintln!(
-            "warning: ppo.bf16_matmul = true, but this CPU has no AVX-512-BF16: libtorch \
-             emulates the bf16 products, ~20x slower than f32 (BENCHMARKS.md, session 40) - \
-             set ppo.bf16_matmul = false on this machine"
-        );
+    if runner.cfg.ppo.bf16_matmul {
+        crate::warn_if_bf16_is_emulated("ppo.bf16_matmul");
     }
     let total = runner.cfg.runner.iterations as u64;
     let bar = ProgressBar::new(total).with_position(runner.iteration as u64);
@@ -556,19 +552,5 @@ fn feature_name(i: usize) -> String {
     match *g {
         "joint_pos" | "joint_vel" => format!("{frame}.{g}[{j}] {}", drdp_sim::JOINT_NAMES[j]),
         _ => format!("{frame}.{g}[{j}]"),
-    }
-}
-
-/// Whether the CPU multiplies bf16 in hardware (AVX-512-BF16; every AMX CPU has it too), the
-/// case `ppo.bf16_matmul` is for. Without it libtorch's bf16 products run ~20x slower than f32
-/// (`mlp_step_bench` under `ONEDNN_MAX_CPU_ISA=AVX2`, BENCHMARKS.md session 40).
-fn cpu_multiplies_bf16() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx512bf16")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        true
     }
 }

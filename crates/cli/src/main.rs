@@ -101,3 +101,15 @@ fn main() {
         std::process::exit(1);
     }
 }
+
+/// Says on stderr that a config's bf16 switch (`key`) will be slow here: libtorch emulates bf16
+/// products on a CPU without AVX-512-BF16 (see `drdp_nn::device::cpu_multiplies_bf16`).
+fn warn_if_bf16_is_emulated(key: &str) {
+    if !drdp_nn::device::cpu_multiplies_bf16() {
+        eprintln!(
+            "warning: {key} = true, but this CPU has no AVX-512-BF16: libtorch emulates the \
+             bf16 products, ~20x slower than f32 (BENCHMARKS.md, session 40) - set {key} = \
+             false on this machine"
+        );
+    }
+}

@@ -92,3 +92,18 @@ mod tests {
         }
     }
 }
+
+/// Whether this CPU multiplies bf16 in hardware (AVX-512-BF16; every AMX CPU has it too), the
+/// case the `bf16_matmul` switches (`ppo.bf16_matmul`, `dp train`'s `bf16_matmul`) are for on
+/// the CPU. Without it libtorch emulates the bf16 products, ~20x slower than f32
+/// (`mlp_step_bench` under `ONEDNN_MAX_CPU_ISA=AVX2`, BENCHMARKS.md session 40).
+pub fn cpu_multiplies_bf16() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512bf16")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        true
+    }
+}
