@@ -2,7 +2,7 @@
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use drdp_eval::Target;
-use drdp_rl::config::ExpertConfig;
+use drdp_rl::config::{Bf16Matmul, ExpertConfig};
 use drdp_rl::policy::ExpertPolicy;
 use drdp_rl::runner::Runner;
 use drdp_sim::default_assets_dir;
@@ -224,8 +224,17 @@ fn train(a: TrainArgs) -> Result<()> {
     if let Some(n) = a.iterations {
         runner.cfg.runner.iterations = n;
     }
-    if runner.cfg.ppo.bf16_matmul {
-        crate::warn_if_bf16_is_emulated("ppo.bf16_matmul");
+    match runner.cfg.ppo.bf16_matmul {
+        Bf16Matmul::On => crate::warn_if_bf16_is_emulated("ppo.bf16_matmul"),
+        Bf16Matmul::Auto => eprintln!(
+            "ppo.bf16_matmul = \"auto\": {}",
+            if Bf16Matmul::Auto.active() {
+                "bf16 matrix products (this CPU has AVX-512-BF16)"
+            } else {
+                "f32 matrix products (this CPU has no AVX-512-BF16; bf16 would be emulated, ~20x slower)"
+            }
+        ),
+        Bf16Matmul::Off => {}
     }
     let total = runner.cfg.runner.iterations as u64;
     let bar = ProgressBar::new(total).with_position(runner.iteration as u64);

@@ -210,9 +210,80 @@ pub struct PpoConfig {
     /// ratio go through the same products, so it is exactly 1 before a policy moves; the
     /// saved policy still runs in f32 (the ranking and every evaluation judge it so). Why:
     /// the update and the style scoring are about half of a run's time on the 2 cores, and
-    /// this CPU multiplies in bf16 ~2× faster (AMX: ~10×). Default off (f32).
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
-    pub bf16_matmul: bool,
+    /// this CPU multiplies in bf16 ~2× faster (AMX: ~10×). Default off (f32); `"auto"`: on
+    /// where the CPU multiplies bf16 in hardware (see `Bf16Matmul`).
+    #[serde(skip_serializing_if = "Bf16Matmul::is_off")]
+    pub bf16_matmul: Bf16Matmul,
+}
+
+/// `ppo.bf16_matmul`. TOML: `true`, `false` or `"auto"`. Without AVX-512-BF16 libtorch
+/// emulates the bf16 products ~20× slower than f32 (BENCHMARKS.md, session 40), so a config
+/// meant for any machine (the quick one) says `"auto"`: bf16 where the CPU has it, f32 where
+/// not — the same recipe, learned alike (runs CD/CF against QX until 1400, session 40), at
+/// two speeds. Numbers are the same per machine kind, not across kinds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Bf16Matmul {
+    #[default]
+    Off,
+    On,
+    Auto,
+}
+
+impl Bf16Matmul {
+    pub fn is_off(&self) -> bool {
+        *self == Bf16Matmul::Off
+    }
+
+    /// Whether the products run in bf16 on this machine (the expert's learner is on the CPU).
+    pub fn active(self) -> bool {
+        match self {
+            Bf16Matmul::Off => false,
+            Bf16Matmul::On => true,
+            Bf16Matmul::Auto => drdp_nn::device::cpu_multiplies_bf16(),
+        }
+    }
+}
+
+impl From<bool> for Bf16Matmul {
+    fn from(on: bool) -> Self {
+        if on {
+            Bf16Matmul::On
+        } else {
+            Bf16Matmul::Off
+        }
+    }
+}
+
+impl Serialize for Bf16Matmul {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Bf16Matmul::Off => s.serialize_bool(false),
+            Bf16Matmul::On => s.serialize_bool(true),
+            Bf16Matmul::Auto => s.serialize_str("auto"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Bf16Matmul {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Bf16Matmul;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("true, false or \"auto\"")
+            }
+            fn visit_bool<E: serde::de::Error>(self, v: bool) -> Result<Bf16Matmul, E> {
+                Ok(v.into())
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Bf16Matmul, E> {
+                match v {
+                    "auto" => Ok(Bf16Matmul::Auto),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 impl Default for PpoConfig {
@@ -241,7 +312,7 @@ impl Default for PpoConfig {
             symmetry_coef: 0.0,
             symmetry_augmentation: false,
             obs_history: 1,
-            bf16_matmul: false,
+            bf16_matmul: Bf16Matmul::Off,
         }
     }
 }

@@ -161,9 +161,10 @@ impl Learner {
             action_mirror: None,
             max_noise_std: cfg.max_noise_std,
         };
-        learner.ac.bf16 = cfg.bf16_matmul;
+        let bf16 = cfg.bf16_matmul.active();
+        learner.ac.bf16 = bf16;
         if let Some(d) = learner.disc.as_mut() {
-            d.bf16 = cfg.bf16_matmul;
+            d.bf16 = bf16;
         }
         learner.clamp_noise_std();
         learner

@@ -409,13 +409,39 @@ fn a_curriculum_stage_begins_at_its_checkpoint_and_resumes_exactly() {
     std::fs::remove_dir_all(&b).ok();
 }
 
+/// `ppo.bf16_matmul` reads `true`, `false` and `"auto"` and writes them back the same (the
+/// checkpoint keeps the config); anything else is a clear error naming what it accepts.
+#[test]
+fn bf16_matmul_reads_a_bool_or_auto() {
+    use drdp_rl::config::Bf16Matmul;
+    let parse = |v: &str| toml::from_str::<ExpertConfig>(&format!("[ppo]\nbf16_matmul = {v}\n"));
+    for (text, want) in [
+        ("true", Bf16Matmul::On),
+        ("false", Bf16Matmul::Off),
+        ("\"auto\"", Bf16Matmul::Auto),
+    ] {
+        let c = parse(text).unwrap();
+        assert_eq!(c.ppo.bf16_matmul, want, "{text}");
+        let back: ExpertConfig = toml::from_str(&toml::to_string(&c).unwrap()).unwrap();
+        assert_eq!(back.ppo.bf16_matmul, want, "{text} round trip");
+    }
+    let e = parse("\"yes\"").unwrap_err().to_string();
+    assert!(e.contains("true, false or \"auto\""), "{e}");
+    assert!(parse("1").is_err());
+    assert!(Bf16Matmul::On.active() && !Bf16Matmul::Off.active());
+    assert_eq!(
+        Bf16Matmul::Auto.active(),
+        drdp_nn::device::cpu_multiplies_bf16()
+    );
+}
+
 /// `ppo.bf16_matmul`: a run whose products are bf16 is its own deterministic run — killed
 /// and resumed, the same — and not the f32 one, though close to it at the start.
 #[test]
 fn a_run_with_bf16_products_resumes_exactly_and_stays_near_the_f32_run() {
     let assets = default_assets_dir();
     let mut cfg = tiny();
-    cfg.ppo.bf16_matmul = true;
+    cfg.ppo.bf16_matmul = drdp_rl::config::Bf16Matmul::On;
     let (a, b, _) = straight_and_resumed(&cfg, "bf16");
     let c = dir("bf16-f32");
     Runner::new(tiny(), &c, &assets)
