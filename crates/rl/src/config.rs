@@ -455,6 +455,11 @@ pub struct RunnerConfig {
     /// `snapshots/it-NNNNN/`, so the best one by evaluation can be picked — and continued —
     /// after the run (the evaluation of an expert swings between checkpoints).
     pub keep_snapshots: bool,
+    /// With `keep_snapshots`: also snapshot every this many iterations between checkpoints
+    /// (0: at checkpoints only). Unlike a checkpoint, such a snapshot restarts no env, so the
+    /// run's numbers stay those of the same config without it; it gives the end-of-run ranking
+    /// more candidates from a policy whose evaluation swings from one snapshot to the next.
+    pub snapshot_every: usize,
 }
 
 impl Default for RunnerConfig {
@@ -466,6 +471,7 @@ impl Default for RunnerConfig {
             torch_threads: 2,
             init_from: None,
             keep_snapshots: false,
+            snapshot_every: 0,
         }
     }
 }
@@ -788,6 +794,12 @@ impl ExpertConfig {
         let r = &self.runner;
         if r.checkpoint_every == 0 {
             return bad("runner.checkpoint_every", "must be ≥ 1");
+        }
+        if r.snapshot_every > 0 && !r.keep_snapshots {
+            return bad(
+                "runner.snapshot_every",
+                "snapshots only with runner.keep_snapshots = true (or set snapshot_every = 0)",
+            );
         }
         if r.env_threads == 0 || r.torch_threads == 0 {
             return bad("runner.env_threads", "threads must be ≥ 1");

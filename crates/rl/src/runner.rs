@@ -442,6 +442,11 @@ impl Runner {
                 metrics.flush().map_err(CheckpointError::from)?;
                 self.save()?;
                 self.restart_envs()?;
+            } else if self.cfg.runner.keep_snapshots
+                && self.cfg.runner.snapshot_every > 0
+                && self.iteration % self.cfg.runner.snapshot_every == 0
+            {
+                self.save_snapshot()?;
             }
         }
         Ok(())
@@ -812,15 +817,21 @@ impl Runner {
         self.write_checkpoint(&self.out.join("checkpoint"), true)?;
         self.export_policy(&self.out.join("policy"))?;
         if self.cfg.runner.keep_snapshots {
-            let snap = self
-                .out
-                .join("snapshots")
-                .join(format!("it-{:05}", self.iteration));
-            std::fs::create_dir_all(&snap).map_err(|e| err(&snap, e))?;
-            self.write_checkpoint(&snap.join("checkpoint"), false)?;
-            self.export_policy(&snap.join("policy"))?;
+            self.save_snapshot()?;
         }
         Ok(())
+    }
+
+    /// The checkpoint (without the replay buffer) and exported policy of this iteration under
+    /// `snapshots/it-NNNNN/`. Reads the run's state only, so it changes none of its numbers.
+    fn save_snapshot(&self) -> Result<(), TrainError> {
+        let snap = self
+            .out
+            .join("snapshots")
+            .join(format!("it-{:05}", self.iteration));
+        std::fs::create_dir_all(&snap).map_err(|e| err(&snap, e))?;
+        self.write_checkpoint(&snap.join("checkpoint"), false)?;
+        self.export_policy(&snap.join("policy"))
     }
 
     fn write_checkpoint(&self, dir: &Path, with_replay: bool) -> Result<(), TrainError> {

@@ -190,6 +190,50 @@ fn symmetric_run_keeps_every_snapshot() {
     std::fs::remove_dir_all(&e).ok();
 }
 
+/// `runner.snapshot_every` adds snapshots between checkpoints without touching the run: its
+/// metrics are those of the same config without them, and the final policy is the same.
+#[test]
+fn snapshots_between_checkpoints_change_no_number() {
+    let assets = default_assets_dir();
+    let (a, b) = (dir("snap-every-a"), dir("snap-every-b"));
+    let mut cfg = tiny();
+    cfg.runner.iterations = 6;
+    cfg.runner.checkpoint_every = 3;
+    cfg.runner.keep_snapshots = true;
+    Runner::new(cfg.clone(), &a, &assets)
+        .unwrap()
+        .run(|_| {})
+        .unwrap();
+    cfg.runner.snapshot_every = 2;
+    Runner::new(cfg, &b, &assets).unwrap().run(|_| {}).unwrap();
+    assert_eq!(metrics(&a), metrics(&b));
+    let names = |d: &PathBuf| {
+        let mut v: Vec<String> = std::fs::read_dir(d.join("snapshots"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(names(&a), ["it-00003", "it-00006"]);
+    assert_eq!(names(&b), ["it-00002", "it-00003", "it-00004", "it-00006"]);
+    ExpertPolicy::load(&b.join("snapshots/it-00004/policy")).unwrap();
+    let policy = |d: &PathBuf| std::fs::read(d.join("policy/policy.safetensors")).unwrap();
+    assert!(policy(&a) == policy(&b));
+    // An in-between snapshot is a different policy from its neighbours.
+    let snap = |it: &str| {
+        std::fs::read(
+            b.join("snapshots")
+                .join(it)
+                .join("policy/policy.safetensors"),
+        )
+        .unwrap()
+    };
+    assert!(snap("it-00004") != snap("it-00003") && snap("it-00004") != snap("it-00006"));
+    std::fs::remove_dir_all(&a).ok();
+    std::fs::remove_dir_all(&b).ok();
+}
+
 #[test]
 fn every_shipped_expert_config_parses() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
@@ -512,6 +556,11 @@ fn a_bad_curriculum_is_a_clear_error() {
         c.runner.keep_snapshots = false;
     });
     assert!(e.contains("keep_snapshots"), "{e}");
+    let e = err(&|c| c.runner.snapshot_every = 10);
+    assert!(
+        e.contains("runner.snapshot_every") && e.contains("keep_snapshots"),
+        "{e}"
+    );
     let e = err(&|c| {
         c.rank.enabled = true;
         c.runner.keep_snapshots = true;
