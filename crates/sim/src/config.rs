@@ -1288,6 +1288,11 @@ pub struct InitStateConfig {
     pub joint_pos_noise_rad: f64,
     /// Joint velocity noise, uniform ±value (rad/s).
     pub joint_vel_noise_radps: f64,
+    /// Probability that an episode starts standing still in the default pose under a freshly
+    /// sampled command instead of in a clip frame under the clip's command (0: RSI only, SPEC
+    /// §4). The study's targets start every episode so; under RSI alone a policy seldom starts
+    /// from rest under a walking command and gets up to speed slowly (BENCHMARKS session 42).
+    pub default_pose_fraction: f64,
 }
 
 impl Default for InitStateConfig {
@@ -1297,6 +1302,7 @@ impl Default for InitStateConfig {
             noise_prob: 0.5,
             joint_pos_noise_rad: 0.1,
             joint_vel_noise_radps: 0.5,
+            default_pose_fraction: 0.0,
         }
     }
 }
@@ -1305,6 +1311,10 @@ impl InitStateConfig {
     fn validate(&self) -> Result<()> {
         let k = "randomization.init_state";
         probability(&format!("{k}.noise_prob"), self.noise_prob)?;
+        probability(
+            &format!("{k}.default_pose_fraction"),
+            self.default_pose_fraction,
+        )?;
         non_negative(
             &format!("{k}.joint_pos_noise_rad"),
             self.joint_pos_noise_rad,

@@ -291,7 +291,11 @@ impl H1Env {
         let shared = Arc::clone(&self.shared);
         let cfg = &shared.cfg;
         let init_cfg = &cfg.randomization.init_state;
-        let mut start = if init_cfg.enabled {
+        // The draw only when the fraction is set, so runs without it keep their numbers.
+        let from_default = init_cfg.enabled
+            && init_cfg.default_pose_fraction > 0.0
+            && self.rng.random::<f64>() < init_cfg.default_pose_fraction;
+        let mut start = if init_cfg.enabled && !from_default {
             shared.init_source.sample(&mut self.rng)
         } else {
             DefaultPose {

@@ -906,6 +906,46 @@ fn reference_command_fraction_hands_a_clip_start_its_own_command() {
     assert!(first_commands(None, 1.0, 6).iter().all(|c| *c != clip));
 }
 
+/// `randomization.init_state.default_pose_fraction`: that share of episodes starts standing in
+/// the default pose (as the study's targets do) instead of from the reference source, and at 0
+/// the source starts every episode as before.
+#[test]
+fn default_pose_fraction_starts_episodes_standing() {
+    struct Clip;
+    impl init_state::InitStateSource for Clip {
+        fn sample(&self, rng: &mut ChaCha8Rng) -> init_state::InitState {
+            let mut s = PoseWithCommand(None).sample(rng);
+            s.source = "clip".into();
+            s
+        }
+    }
+    let sources = |fraction: f64| -> Vec<String> {
+        let mut cfg = config(&[Family::InitState]);
+        cfg.randomization.init_state.default_pose_fraction = fraction;
+        let s =
+            EnvShared::with_init_source(cfg, &default_assets_dir(), Some(Arc::new(Clip))).unwrap();
+        let mut env = H1Env::new(s, 4, 0);
+        (0..20)
+            .map(|_| {
+                let name = env.params().init_state.as_ref().unwrap().source.clone();
+                env.reset();
+                name
+            })
+            .collect()
+    };
+    assert!(sources(0.0).iter().all(|n| n == "clip"));
+    assert!(sources(1.0).iter().all(|n| n == "default-pose"));
+    let half = sources(0.5).iter().filter(|n| *n == "default-pose").count();
+    assert!(0 < half && half < 20, "{half} of 20 standing");
+    let mut bad = config(&[Family::InitState]);
+    bad.randomization.init_state.default_pose_fraction = 1.5;
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("randomization.init_state.default_pose_fraction"),
+        "{e}"
+    );
+}
+
 /// The `positive-biped` air-time rule against contact and swing times kept by hand from the
 /// feet's contacts along a stepping gait: it pays min(stance time, swing time), capped, in
 /// single stance only.
