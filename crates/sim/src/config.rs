@@ -1288,10 +1288,10 @@ pub struct InitStateConfig {
     pub joint_pos_noise_rad: f64,
     /// Joint velocity noise, uniform ±value (rad/s).
     pub joint_vel_noise_radps: f64,
-    /// Probability that an episode starts standing still in the default pose under a freshly
-    /// sampled command instead of in a clip frame under the clip's command (0: RSI only, SPEC
-    /// §4). The study's targets start every episode so; under RSI alone a policy seldom starts
-    /// from rest under a walking command and gets up to speed slowly (BENCHMARKS session 42).
+    /// Probability that an episode starts standing still in the default pose instead of in a
+    /// frame of the reference source (a clip), under a drawn command (0: RSI only, SPEC §4).
+    /// The study's targets start every episode so; under RSI alone a policy seldom starts from
+    /// rest under a walking command and gets up to speed slowly (BENCHMARKS session 42).
     pub default_pose_fraction: f64,
 }
 
