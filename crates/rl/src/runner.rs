@@ -442,10 +442,10 @@ impl Runner {
                 metrics.flush().map_err(CheckpointError::from)?;
                 self.save()?;
                 self.restart_envs()?;
-            } else if self.cfg.runner.keep_snapshots
-                && self.cfg.runner.snapshot_every > 0
+            } else if self.cfg.runner.snapshot_every > 0
                 && self.iteration % self.cfg.runner.snapshot_every == 0
             {
+                // `validate` refuses snapshot_every without keep_snapshots.
                 self.save_snapshot()?;
             }
         }
