@@ -368,6 +368,7 @@ fn save_bench_model(vs: &nn::VarStore, cfg: &ModelConfig, dir: &std::path::Path)
             command: unit(cfg.cmd_dim),
         },
         step: 0,
+        control: Some(drdp_sim::config::ControlConfig::default()),
     };
     let tensors: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
     let mut commit = drdp_run::atomic::Commit::new(dir)?;

@@ -336,6 +336,12 @@ fn eval(a: EvalArgs) -> Result<()> {
                 let (k, v) = s
                     .split_once('=')
                     .with_context(|| format!("--set {s}: use KEY=VALUE"))?;
+                anyhow::ensure!(
+                    !k.trim().starts_with("control."),
+                    "--set {s}: the expert runs on the control block it was trained with \
+                     (its policy/env.toml); a target sets terrain, randomization, commands \
+                     and episodes"
+                );
                 c = c.with_setting(k.trim(), v.trim())?;
             }
             Some(c)

@@ -56,6 +56,17 @@ fn error(r: &EvalResult) -> f64 {
 /// error (`error`) among those with success ≥ `min_success` on every case, else the one
 /// whose worst success is highest (ties: lower error).
 pub fn best_snapshot(results: &[Vec<&EvalResult>], min_success: f64) -> Option<usize> {
+    best_snapshot_by_gait(results, min_success, &vec![0.0; results.len()])
+}
+
+/// As `best_snapshot`, with each snapshot's distance from the gait goals (`shortfall`, 0:
+/// met): among those with the success rate, the ones that meet the goals come first (the
+/// lowest error of them wins); when none meets them, the nearest does (ties: lower error).
+pub fn best_snapshot_by_gait(
+    results: &[Vec<&EvalResult>],
+    min_success: f64,
+    shortfall: &[f64],
+) -> Option<usize> {
     let worst_success = |i: &usize| {
         results[*i]
             .iter()
@@ -67,8 +78,11 @@ pub fn best_snapshot(results: &[Vec<&EvalResult>], min_success: f64) -> Option<u
     let reaching = |i: &usize| worst_success(i) >= min_success;
     let all = 0..results.len();
     if all.clone().any(|i| reaching(&i)) {
-        all.filter(reaching)
-            .min_by(|a, b| tracking(a).total_cmp(&tracking(b)))
+        all.filter(reaching).min_by(|a, b| {
+            shortfall[*a]
+                .total_cmp(&shortfall[*b])
+                .then(tracking(a).total_cmp(&tracking(b)))
+        })
     } else {
         all.min_by(|a, b| {
             worst_success(b)
@@ -372,6 +386,31 @@ pub fn rank(a: RankArgs) -> Result<()> {
     Ok(())
 }
 
+/// How far `r`'s gait is from `goals` (`GaitGoals::shortfall`); an evaluation in which no
+/// episode stepped misses them all.
+fn gait_shortfall(goals: &drdp_rl::config::GaitGoals, r: &EvalResult) -> f64 {
+    match &r.gait {
+        Some(g) if g.walking_episodes > 0 => goals.shortfall(
+            g.step_frequency_hz,
+            g.stride_length_m,
+            g.foot_clearance_m,
+            g.double_support_fraction,
+            g.step_time_asymmetry,
+        ),
+        _ => goals.shortfall(0.0, 0.0, 0.0, 0.0, f64::INFINITY).min(1e3),
+    }
+}
+
+/// The gait columns of the ranking table (the flat target's walk).
+const GAIT_COLUMNS: [&str; 6] = [
+    "steps/s",
+    "stride m",
+    "clearance m",
+    "double support",
+    "asymmetry",
+    "gait shortfall",
+];
+
 /// What `RUN/best/ranking.json` holds.
 #[derive(serde::Serialize)]
 struct Ranking<'a> {
@@ -427,28 +466,61 @@ pub fn rank_run(
     let results: Vec<Vec<&EvalResult>> = (0..names.len())
         .map(|i| per_case.iter().map(|rs| &rs[i].result).collect())
         .collect();
-    let best = best_snapshot(&results, cfg.min_success).expect("at least one snapshot");
+    // The gait goals judge the flat target's own walk (1 m/s ahead).
+    let flat = cases
+        .iter()
+        .position(|c| c.target == Target::Flat && c.command.is_none());
+    let shortfall: Vec<f64> = results
+        .iter()
+        .map(|rs| match (&cfg.gait, flat) {
+            (Some(goals), Some(f)) => gait_shortfall(goals, rs[f]),
+            _ => 0.0,
+        })
+        .collect();
+    let best = best_snapshot_by_gait(&results, cfg.min_success, &shortfall)
+        .expect("at least one snapshot");
     let judged = judge_snapshots(run, cfg.from_iteration, expert, &episodes)?;
     let mut table = format!(
         "{} snapshots of {} ({} envs per case, validation seed {}; best: lowest mean error — \
-         tracking m/s + turn-rate error rad/s — with success ≥ {} on every case)\n\n| snapshot |",
+         tracking m/s + turn-rate error rad/s — with success ≥ {} on every case{})\n\n| snapshot |",
         names.len(),
         run.display(),
         cfg.envs,
         cfg.seed,
-        cfg.min_success
+        cfg.min_success,
+        match &cfg.gait {
+            Some(g) => format!(
+                ", first among those whose flat walk meets the gait goals ({}–{} steps/s, \
+                 stride ≥ {} m, clearance ≥ {} m, double support {}–{}, asymmetry ≤ {})",
+                g.step_frequency_hz[0],
+                g.step_frequency_hz[1],
+                g.min_stride_m,
+                g.min_clearance_m,
+                g.double_support[0],
+                g.double_support[1],
+                g.max_asymmetry
+            ),
+            None => String::new(),
+        }
     );
     for c in &cases {
         for name in COLUMNS {
             table += &format!(" {} {name} |", c.label());
         }
     }
+    let gait = cfg.gait.is_some().then_some(flat).flatten();
+    if gait.is_some() {
+        for name in GAIT_COLUMNS {
+            table += &format!(" flat {name} |");
+        }
+    }
     if judged.is_some() {
         table += " D accuracy on mean actions | D style on mean actions |";
     }
     let judged_cols = if judged.is_some() { "---|---|" } else { "" };
+    let gait_cols = "---|".repeat(if gait.is_some() { GAIT_COLUMNS.len() } else { 0 });
     table += &format!(
-        "\n|---|{}{judged_cols}\n",
+        "\n|---|{}{gait_cols}{judged_cols}\n",
         "---|".repeat(COLUMNS.len() * cases.len())
     );
     for (i, name) in names.iter().enumerate() {
@@ -458,6 +530,22 @@ pub fn rank_run(
             for c in cells(r) {
                 table += &format!(" {c} |");
             }
+        }
+        if let Some(f) = gait {
+            match &results[i][f].gait {
+                Some(g) => {
+                    table += &format!(
+                        " {:.2} | {:.3} | {:.3} | {:.3} | {:.3} |",
+                        g.step_frequency_hz,
+                        g.stride_length_m,
+                        g.foot_clearance_m,
+                        g.double_support_fraction,
+                        g.step_time_asymmetry
+                    )
+                }
+                None => table += " – | – | – | – | – |",
+            }
+            table += &format!(" {:.3} |", shortfall[i]);
         }
         if let Some(j) = &judged {
             let p = &j[i].result.policy;
@@ -539,6 +627,45 @@ mod tests {
         (twists.turn_rate_error, twists.yaw_rate_error) = (0.02, 0.6);
         let rs = vec![vec![&turns], vec![&twists]];
         assert_eq!(best_snapshot(&rs, 0.95), Some(1));
+    }
+
+    #[test]
+    fn gait_goals_rank_first_among_the_successful_snapshots() {
+        use drdp_rl::config::GaitGoals;
+        let goals = GaitGoals::default();
+        let gait = |f: f64, stride: f64| {
+            serde_json::from_value::<drdp_eval::gait::GaitSummary>(serde_json::json!({
+                "walking_episodes": 10, "step_frequency_hz": f, "stride_length_m": stride,
+                "foot_clearance_m": 0.06, "double_support_fraction": 0.12,
+                "step_time_asymmetry": 0.03
+            }))
+            .unwrap()
+        };
+        // 0: a shuffle that tracks best; 1: an H1 gait; 2: nearer the goals than 0; 3: falls.
+        let mut rs = [
+            result(1.0, 0.10),
+            result(1.0, 0.14),
+            result(1.0, 0.12),
+            result(0.5, 0.05),
+        ];
+        for (r, g) in rs.iter_mut().zip([(5.8, 0.32), (2.5, 0.78), (3.4, 0.6), (2.5, 0.8)]) {
+            r.gait = Some(gait(g.0, g.1));
+        }
+        let sf: Vec<f64> = rs.iter().map(|r| gait_shortfall(&goals, r)).collect();
+        assert!(sf[0] > sf[2] && sf[2] > 0.0, "{sf:?}");
+        assert_eq!((sf[1], sf[3]), (0.0, 0.0));
+        let one: Vec<Vec<&EvalResult>> = rs.iter().map(|r| vec![r]).collect();
+        assert_eq!(best_snapshot_by_gait(&one, 0.95, &sf), Some(1));
+        // Without the H1 gait: the nearest to the goals, not the best tracker.
+        assert_eq!(best_snapshot_by_gait(&one[..1], 0.95, &sf[..1]), Some(0));
+        let no_h1 = vec![one[0].clone(), one[2].clone()];
+        assert_eq!(best_snapshot_by_gait(&no_h1, 0.95, &[sf[0], sf[2]]), Some(1));
+        // No gait at all (it stood): the largest miss.
+        let mut stood = result(1.0, 0.5);
+        stood.gait = None;
+        assert!(gait_shortfall(&goals, &stood) > sf[0]);
+        // Without goals the ranking is as before.
+        assert_eq!(best_snapshot(&one, 0.95), Some(0));
     }
 
     #[test]

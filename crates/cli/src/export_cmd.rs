@@ -25,7 +25,8 @@ pub struct OnnxArgs {
     #[arg(long, default_value_t = 1)]
     n_action: usize,
     /// The robot interface (action scale, default pose, gains) for a diffusion policy's
-    /// sidecar: an env TOML (default: the H1 task's defaults, which the shipped expert uses).
+    /// sidecar: an env TOML (default: the H1 task with the control block the policy was
+    /// trained under, recorded in its config.json).
     #[arg(long)]
     env_config: Option<PathBuf>,
     /// Also write `<graph>.samples.json`: this many random inputs and drdp's own outputs for

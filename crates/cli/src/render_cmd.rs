@@ -342,7 +342,6 @@ pub fn run(a: RenderArgs) -> Result<()> {
     let cfg = env_config(&a)?;
     let dt = cfg.control.policy_dt_s();
     let assets = default_assets_dir();
-    let shared = EnvShared::new(cfg, &assets)?;
     let opts = ViewOptions {
         width: a.width,
         height: a.height,
@@ -360,6 +359,17 @@ pub fn run(a: RenderArgs) -> Result<()> {
                 (name, Driver::Policy(policy))
             }
         };
+        // Each panel's robot runs the PD law its policy was trained on (an old expert beside
+        // a new one keeps its own gains); the target sets the rest.
+        let panel_cfg = match &driver {
+            Driver::Policy(p) => drdp_sim::run_on_own_control(cfg.clone(), p.as_ref()),
+            Driver::Clip(_) => cfg.clone(),
+        };
+        anyhow::ensure!(
+            panel_cfg.control.policy_dt_s() == dt,
+            "--policy {spec}: runs at another control rate than the other panels; render it alone"
+        );
+        let shared = EnvShared::new(panel_cfg, &assets)?;
         let env = H1Env::new(shared.clone(), a.seed, 0);
         let view = View::new(&shared, &env, &assets, opts)?;
         panels.push(Panel {

@@ -227,7 +227,15 @@ fn rollout(a: RolloutArgs) -> Result<()> {
 fn bench(a: BenchArgs) -> Result<()> {
     anyhow::ensure!(a.threads >= 1, "--threads must be ≥ 1");
     anyhow::ensure!(a.seconds > 0.0, "--seconds must be > 0");
-    let shared = shared(&a.env)?;
+    // What it times: the zero action on the stiff legs of the legacy control block, so every
+    // env holds its default pose for the whole bench (no falls, no resets). On the H1's own
+    // gains a zero action falls (standing is a policy's job there); the PD law costs the
+    // same whatever its gains, so this is the physics and env cost of a standing robot.
+    let mut cfg = a.env.config()?;
+    cfg.control.gains = drdp_sim::config::GainsConfig::stiff_legs();
+    let assets = a.env.assets();
+    let shared = EnvShared::new(cfg, &assets)
+        .with_context(|| format!("loading H1 from {}", assets.display()))?;
     let n = a.envs.unwrap_or(8 * a.threads);
     let decimation = shared.cfg.control.decimation;
     let steps = (a.seconds / shared.cfg.control.policy_dt_s()).round() as u32;
@@ -235,7 +243,8 @@ fn bench(a: BenchArgs) -> Result<()> {
     let mut raw = VecEnv::new(shared, n, a.seed, a.threads)?;
     let actions = vec![0.0f32; n * ACTION_DIM];
     eprintln!(
-        "sim bench: {n} envs, {} threads, {steps} policy steps each, best of 3",
+        "sim bench: {n} envs, {} threads, {steps} policy steps each, best of 3; the zero action \
+         on the legacy stiff legs (600/5), so each env stands the whole time",
         a.threads
     );
     // Alternate the two loops and keep the best of each, so warm-up and noise from other
@@ -262,6 +271,7 @@ fn bench(a: BenchArgs) -> Result<()> {
         "envs": n,
         "policy_steps_per_env": steps,
         "decimation": decimation,
+        "timed": "zero action, legacy stiff legs (standing, no resets)",
         "randomize": venv.env(0).shared().cfg.randomization.enabled_families().iter().map(|f| f.name()).collect::<Vec<_>>(),
     });
     if a.json {

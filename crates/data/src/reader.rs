@@ -16,6 +16,10 @@ pub struct Dataset {
     /// Exclusive end frame of each episode, over all loaded datasets.
     pub episode_ends: Vec<usize>,
     pub sources: Vec<PathBuf>,
+    /// The control block (gains, action scale, default pose) the data was collected under,
+    /// the same for every loaded dataset (`load` refuses a mix); `None` for data built in
+    /// memory without one.
+    pub control: Option<drdp_sim::config::ControlConfig>,
 }
 
 impl Dataset {
@@ -58,9 +62,23 @@ pub fn load(dirs: &[PathBuf], columns: &[&str]) -> Result<Dataset> {
     }
     let mut ends = Vec::new();
     let mut offset = 0usize;
+    let mut control: Option<(drdp_sim::config::ControlConfig, &PathBuf)> = None;
     for dir in dirs {
         let m = read_manifest(dir)?
             .ok_or_else(|| file_err(&dir.join("manifest.json"), "missing: not a drdp dataset"))?;
+        match &control {
+            Some((c, first)) if *c != m.env.control => {
+                return Err(file_err(
+                    &dir.join("manifest.json"),
+                    format!(
+                        "collected under another control block (gains, action scale or default pose) than {}: one policy learns from data of one robot; train on them separately",
+                        first.display()
+                    ),
+                ))
+            }
+            Some(_) => {}
+            None => control = Some((m.env.control.clone(), dir)),
+        }
         if !m.complete {
             return Err(file_err(
                 &dir.join("manifest.json"),
@@ -88,6 +106,7 @@ pub fn load(dirs: &[PathBuf], columns: &[&str]) -> Result<Dataset> {
         columns: cols,
         episode_ends: ends,
         sources: dirs.to_vec(),
+        control: control.map(|(c, _)| c),
     })
 }
 
@@ -142,6 +161,8 @@ mod tests {
             columns: BTreeMap::new(),
             episode_ends: vec![3, 8],
             sources: vec![],
+            control: None,
+        control: None,
         };
         let w = WindowSampler::new(&data, 2, 4);
         assert_eq!(w.len(), 8);

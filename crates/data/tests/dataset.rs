@@ -259,3 +259,26 @@ fn verify_catches_corruption() {
     assert!(e.contains("different collection"), "{e}");
     std::fs::remove_dir_all(&out).ok();
 }
+
+#[test]
+fn datasets_of_two_control_blocks_do_not_load_together() {
+    let small = CollectConfig {
+        size: 100,
+        transitions_per_file: 100,
+        ..cfg(Setup::parse("none").unwrap())
+    };
+    let (a, b) = (dir("ctl-a"), dir("ctl-b"));
+    let mut stiff = SimConfig::default();
+    stiff.control = drdp_sim::config::ControlConfig::legacy();
+    for (out, env) in [(&a, SimConfig::default()), (&b, stiff)] {
+        collect(&mut ZeroPolicy, &small, &env, out, &default_assets_dir(), None, &mut |_, _| {})
+            .unwrap();
+    }
+    // Each alone records the control block it was collected under.
+    let one = load(std::slice::from_ref(&b), &["action"]).unwrap();
+    assert_eq!(one.control, Some(drdp_sim::config::ControlConfig::legacy()));
+    let e = load(&[a.clone(), b.clone()], &["action"]).unwrap_err().to_string();
+    assert!(e.contains("control block") && e.contains("manifest.json"), "{e}");
+    let _ = std::fs::remove_dir_all(&a);
+    let _ = std::fs::remove_dir_all(&b);
+}

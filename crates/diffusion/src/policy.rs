@@ -45,6 +45,21 @@ pub struct CheckpointMeta {
     pub train: TrainConfig,
     pub normalizers: Normalizers,
     pub step: u64,
+    /// The control block (gains, action scale, default pose) of the datasets the policy
+    /// learned from: what it runs on everywhere (`BatchPolicy::control`). Absent in
+    /// checkpoints written before it was recorded, which were all trained on data collected
+    /// under `ControlConfig::legacy()`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub control: Option<drdp_sim::config::ControlConfig>,
+}
+
+impl CheckpointMeta {
+    /// The control block the policy runs on (see `control`).
+    pub fn control(&self) -> drdp_sim::config::ControlConfig {
+        self.control
+            .clone()
+            .unwrap_or_else(drdp_sim::config::ControlConfig::legacy)
+    }
 }
 
 /// Adds the inference checkpoint — EMA weights and their metadata — to `commit`, so the two
@@ -60,6 +75,7 @@ pub fn add_checkpoint(trainer: &Trainer, commit: &mut Commit) -> Result<(), Chec
         train: trainer.cfg.clone(),
         normalizers: trainer.norms.clone(),
         step: trainer.step,
+        control: trainer.control.clone(),
     };
     add_policy_files(commit, &cpu, &meta)
 }
@@ -252,6 +268,9 @@ impl BatchPolicy for DpPolicy {
 
     fn name(&self) -> String {
         format!("dp@{}", self.meta.step)
+    }
+    fn control(&self) -> Option<drdp_sim::config::ControlConfig> {
+        Some(self.meta.control())
     }
 }
 

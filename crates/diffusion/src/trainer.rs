@@ -183,6 +183,8 @@ pub struct Trainer {
     pub ema: Ema,
     pub sched: Schedule,
     pub norms: Normalizers,
+    /// The control block the training data was collected under (`Dataset::control`).
+    pub control: Option<drdp_sim::config::ControlConfig>,
     obs: Vec<f32>,
     act: Vec<f32>,
     cmd: Vec<f32>,
@@ -235,6 +237,7 @@ impl Trainer {
         let sampler =
             WindowSampler::new(&data, cfg.model.n_obs as usize, cfg.model.horizon as usize);
         let mut data = data;
+        let control = data.control.take();
         let mut take =
             |name: &str| -> Vec<f32> { data.columns.remove(name).map(|c| c.1).unwrap_or_default() };
         let mut obs = take("observation.state");
@@ -260,6 +263,7 @@ impl Trainer {
             opt,
             ema,
             norms,
+            control,
             obs,
             act,
             cmd,

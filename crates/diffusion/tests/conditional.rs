@@ -37,6 +37,7 @@ fn actions_follow_the_observation() {
         columns,
         episode_ends: (1..=40).map(|k| k * 100).collect(),
         sources: vec![],
+        control: None,
     };
     let cfg = TrainConfig {
         model: ModelConfig {

@@ -25,6 +25,7 @@ fn tiny_dataset_is_overfitted() {
         columns,
         episode_ends: vec![12, 24],
         sources: vec![],
+        control: None,
     };
     let cfg = TrainConfig {
         model: ModelConfig {

@@ -28,6 +28,11 @@ fn checkpoint_round_trip_and_control() {
         columns,
         episode_ends: vec![20, 40],
         sources: vec![],
+        // Data collected on the H1's own gains with a wider action scale.
+        control: Some(drdp_sim::config::ControlConfig {
+            action_scale: 0.3,
+            ..Default::default()
+        }),
     };
     let cfg = TrainConfig {
         model: ModelConfig {
@@ -60,6 +65,23 @@ fn checkpoint_round_trip_and_control() {
         .act(&obs, &[], &mut a2);
     assert_eq!(a1, a2);
     assert!(a1.iter().all(|v| v.is_finite()));
+    // The policy runs on the control block of its data, recorded in its config.json ...
+    let control = DpPolicy::load(&dir, 5, 1, 7).unwrap().control().unwrap();
+    assert_eq!(control.action_scale, 0.3);
+    let cfg = drdp_sim::run_on_own_control(SimConfig::default(), &DpPolicy::load(&dir, 5, 1, 7).unwrap());
+    assert_eq!(cfg.control, control);
+    // ... and a checkpoint written before it was recorded runs on the legacy stiff legs.
+    let cj = dir.join("config.json");
+    let mut meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&cj).unwrap()).unwrap();
+    assert!(meta.as_object_mut().unwrap().remove("control").is_some());
+    let old = dir.with_extension("old");
+    std::fs::create_dir_all(&old).unwrap();
+    std::fs::copy(dir.join("model.safetensors"), old.join("model.safetensors")).unwrap();
+    std::fs::write(old.join("config.json"), meta.to_string()).unwrap();
+    let legacy = DpPolicy::load(&old, 5, 1, 7).unwrap().control().unwrap();
+    assert_eq!(legacy, drdp_sim::config::ControlConfig::legacy());
+    std::fs::remove_dir_all(&old).ok();
     // Receding horizon in the real env: 10 steps with n_action = 2 (a replan every 2 steps).
     let mut p = DpPolicy::load(&dir, 3, 2, 0).unwrap();
     let mut env_cfg = SimConfig::default();

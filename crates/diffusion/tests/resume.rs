@@ -24,6 +24,7 @@ fn data() -> Dataset {
         columns,
         episode_ends: vec![25, 60],
         sources: vec![],
+        control: None,
     }
 }
 

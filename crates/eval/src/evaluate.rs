@@ -123,6 +123,8 @@ pub fn evaluate_against(
     assets: &Path,
     reference: Option<&Reference>,
 ) -> Result<EvalResult, SimError> {
+    // The target sets terrain and randomization; the robot runs the PD law it learned on.
+    let cfg = drdp_sim::run_on_own_control(cfg, policy);
     let steps = cfg.episode_steps();
     let dt = cfg.control.policy_dt_s();
     let shared: Arc<EnvShared> = EnvShared::new(cfg, assets)?;

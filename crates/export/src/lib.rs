@@ -94,7 +94,8 @@ pub fn one_step_path(out: &Path) -> PathBuf {
 
 /// Exports the diffusion policy at `dir` (model.safetensors + config.json) to `out`, and its
 /// one-step graph beside it when the model predicts x₀. `ddim_steps` is the sampling the
-/// sidecar describes; `env` the robot interface (the H1 task's defaults when `None`).
+/// sidecar describes; `env` the robot interface (when `None`: the H1 task with the control
+/// block the policy was trained under, `CheckpointMeta::control`).
 pub fn export_dp(
     dir: &Path,
     out: &Path,
@@ -106,8 +107,13 @@ pub fn export_dp(
         .map_err(|e| ExportError::msg(e.to_string()))?;
     let m = &meta.train.model;
     let params = params::Params::read(&dir.join("model.safetensors"))?;
-    let default_env = SimConfig::default();
-    let env = env.unwrap_or(&default_env);
+    // The robot interface the policy learned on (its recorded control block) unless the
+    // caller names another.
+    let own_env = SimConfig {
+        control: meta.control(),
+        ..SimConfig::default()
+    };
+    let env = env.unwrap_or(&own_env);
     let n_action = n_action.clamp(1, m.horizon as usize);
     let model = denoiser::graph(&params, &meta)?;
     let side = sidecar::dp(

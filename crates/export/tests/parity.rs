@@ -119,6 +119,7 @@ fn small_dp(dir: &Path) -> CheckpointMeta {
             command: limits(3, -0.5),
         },
         step: 0,
+        control: None,
     };
     drdp_nn::rng::seeded(12, || {
         let vs = nn::VarStore::new(Device::Cpu);

@@ -71,6 +71,7 @@ pub fn policy_transitions(
     assets: &Path,
 ) -> Result<Transitions, drdp_sim::SimError> {
     use rand::SeedableRng;
+    let cfg = drdp_sim::run_on_own_control(cfg, policy);
     let mut noise_rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0xAC71_0A5E);
     let mut noise = crate::exploration::ExplorationNoise::new(envs, ACTION_DIM, noise_correlation);
     let alpha = drdp_motion::amp::low_pass_alpha(feature_filter_s, cfg.control.policy_dt_s());

@@ -116,6 +116,72 @@ pub struct RankConfig {
     /// that walks by its middle never win, and each costs as much to evaluate as a late one
     /// (BD's 35 snapshots took ~25 min of a 2-core machine: BENCHMARKS, session 32).
     pub from_iteration: usize,
+    /// Gait goals (`[rank.gait]`) the flat target's walk must meet: among the snapshots with
+    /// the success rate, those that meet them rank first (then by error); when none does,
+    /// the one nearest to them wins. Unset (the default, not written): gait is not judged.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gait: Option<GaitGoals>,
+}
+
+/// How an expert should walk at the flat target's 1 m/s (issue 55, SPEC §2): the numbers
+/// `drdp expert eval --json` reports under `gait`. The defaults are SPEC's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GaitGoals {
+    /// Touchdowns per second, [min, max] (Unitree's H1 policy 2.5, people 1.7–2.0).
+    pub step_frequency_hz: [f64; 2],
+    /// Distance between consecutive touchdowns of one foot, at least (m).
+    pub min_stride_m: f64,
+    /// Swing foot's rise above its stance height, at least (m).
+    pub min_clearance_m: f64,
+    /// Share of the time on both feet, [min, max].
+    pub double_support: [f64; 2],
+    /// |left − right step time| / their mean, at most.
+    pub max_asymmetry: f64,
+}
+
+impl Default for GaitGoals {
+    fn default() -> Self {
+        GaitGoals {
+            step_frequency_hz: [1.6, 3.0],
+            min_stride_m: 0.65,
+            min_clearance_m: 0.04,
+            double_support: [0.05, 0.30],
+            max_asymmetry: 0.1,
+        }
+    }
+}
+
+impl GaitGoals {
+    /// How far a gait (step frequency, stride, clearance, double support, asymmetry) is
+    /// from the goals: the sum of each miss relative to its bound, 0 when all are met.
+    pub fn shortfall(&self, f: f64, stride: f64, clearance: f64, ds: f64, asym: f64) -> f64 {
+        let below = |x: f64, lo: f64| (lo - x).max(0.0) / lo;
+        let above = |x: f64, hi: f64| (x - hi).max(0.0) / hi;
+        below(f, self.step_frequency_hz[0])
+            + above(f, self.step_frequency_hz[1])
+            + below(stride, self.min_stride_m)
+            + below(clearance, self.min_clearance_m)
+            + below(ds, self.double_support[0])
+            + above(ds, self.double_support[1])
+            + above(asym, self.max_asymmetry)
+    }
+    fn validate(&self) -> Result<(), String> {
+        let [lo, hi] = self.step_frequency_hz;
+        let [dlo, dhi] = self.double_support;
+        let ok = lo > 0.0
+            && hi >= lo
+            && self.min_stride_m > 0.0
+            && self.min_clearance_m > 0.0
+            && dlo > 0.0
+            && dhi >= dlo
+            && dhi <= 1.0
+            && self.max_asymmetry > 0.0;
+        match ok {
+            true => Ok(()),
+            false => Err("bounds must be > 0 with each [min, max] ordered (double_support within (0, 1])".into()),
+        }
+    }
 }
 
 impl Default for RankConfig {
@@ -128,6 +194,7 @@ impl Default for RankConfig {
             min_success: 0.95,
             commands: Vec::new(),
             from_iteration: 0,
+            gait: None,
         }
     }
 }
@@ -780,6 +847,15 @@ impl ExpertConfig {
             }
             if let Some(c) = k.commands.iter().find(|c| c.iter().any(|v| !v.is_finite())) {
                 return bad("rank.commands", &format!("{c:?} is not finite"));
+            }
+            if let Some(Err(m)) = k.gait.as_ref().map(GaitGoals::validate) {
+                return bad("rank.gait", &m);
+            }
+            if k.gait.is_some() && !k.targets.iter().any(|t| t == "flat") {
+                return bad(
+                    "rank.gait",
+                    "judges the flat target's walk: add \"flat\" to rank.targets",
+                );
             }
             if k.from_iteration > self.runner.iterations {
                 return bad(

@@ -101,6 +101,9 @@ impl<P: drdp_sim::BatchPolicy> drdp_sim::BatchPolicy for NoisyPolicy<P> {
     fn name(&self) -> String {
         format!("{}+noise{}", self.inner.name(), self.sigma)
     }
+    fn control(&self) -> Option<drdp_sim::config::ControlConfig> {
+        self.inner.control()
+    }
 }
 
 #[cfg(test)]

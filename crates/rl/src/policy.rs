@@ -126,9 +126,15 @@ impl ExpertPolicy {
         let wf = dir.join("policy.safetensors");
         drdp_nn::weights::load_into(&vs, &wf).map_err(|m| err(&wf, m))?;
         vs.freeze();
-        let env = std::fs::read_to_string(dir.join("env.toml"))
-            .ok()
-            .and_then(|t| SimConfig::from_toml_str(&t, &dir.join("env.toml")).ok());
+        // The training env (its control block is what the expert runs on everywhere): a
+        // policy folder without one predates env.toml; a malformed one is an error, not a
+        // silent fall-back to other gains.
+        let ef = dir.join("env.toml");
+        let env = match std::fs::read_to_string(&ef) {
+            Ok(t) => Some(SimConfig::from_toml_str(&t, &ef).map_err(|e| err(&ef, e))?),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+            Err(e) => return Err(err(&ef, format!("cannot read: {e}"))),
+        };
         let norm = Normalizer::from(&meta.obs_normalizer);
         Ok(ExpertPolicy {
             vs,
@@ -218,5 +224,8 @@ impl BatchPolicy for ExpertPolicy {
     }
     fn name(&self) -> String {
         format!("expert@{}", self.meta.iteration)
+    }
+    fn control(&self) -> Option<drdp_sim::config::ControlConfig> {
+        self.env.as_ref().map(|e| e.control.clone())
     }
 }

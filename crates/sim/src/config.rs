@@ -261,11 +261,29 @@ pub struct GainsConfig {
 }
 
 impl Default for GainsConfig {
-    /// Tuned so a zero action stands 20 s (README "PD gains"). SPEC's starting point
-    /// (hip 200/5, knee 300/6, ankle 40/2) falls within 1.2 s: H1 is an inverted pendulum
-    /// of stiffness m·g·h ≈ 450 N·m/rad about the ankles, far above 2 × 40. Legs at 600/5
-    /// stand at k = 0.8, 1.0, 1.2 and with gains × 0.8.
+    /// The H1's own PD law, as Unitree trains and deploys it (unitree_rl_gym `h1_config.py`,
+    /// `deploy_mujoco/configs/h1.yaml`; SPEC §2). A zero action does not stand on these — H1
+    /// is an inverted pendulum of stiffness m·g·h ≈ 450 N·m/rad about the ankles, far above
+    /// 2 × 40 — and need not: standing is the policy's job under a zero command. The stiffer
+    /// legs chosen earlier for zero-action standing (`GainsConfig::stiff_legs`) made experts
+    /// that balanced by shuffling at 5–6 steps/s.
     fn default() -> Self {
+        GainsConfig {
+            hip: Pd { kp: 150.0, kd: 2.0 },
+            knee: Pd { kp: 200.0, kd: 4.0 },
+            ankle: Pd { kp: 40.0, kd: 2.0 },
+            torso: Pd { kp: 300.0, kd: 6.0 },
+            shoulder: Pd { kp: 150.0, kd: 2.0 },
+            elbow: Pd { kp: 100.0, kd: 2.0 },
+        }
+    }
+}
+
+impl GainsConfig {
+    /// The gains drdp used before the H1's own (legs 600/5, shoulders 100/2): what every
+    /// policy trained before they changed ran on, and what a diffusion-policy checkpoint
+    /// that records no control block was trained under (`ControlConfig::legacy`).
+    pub fn stiff_legs() -> Self {
         GainsConfig {
             hip: Pd { kp: 600.0, kd: 5.0 },
             knee: Pd { kp: 600.0, kd: 5.0 },
@@ -275,9 +293,7 @@ impl Default for GainsConfig {
             elbow: Pd { kp: 100.0, kd: 2.0 },
         }
     }
-}
 
-impl GainsConfig {
     /// (kp, kd) per actuated joint, in SPEC §2 joint order.
     pub fn per_joint(&self) -> ([f64; 19], [f64; 19]) {
         let leg = [self.hip, self.hip, self.hip, self.knee, self.ankle];
@@ -335,6 +351,14 @@ impl Default for ControlConfig {
 }
 
 impl ControlConfig {
+    /// The control block drdp used before the H1's own gains (`GainsConfig::stiff_legs`):
+    /// the one a diffusion-policy checkpoint that records none was trained under.
+    pub fn legacy() -> Self {
+        ControlConfig {
+            gains: GainsConfig::stiff_legs(),
+            ..ControlConfig::default()
+        }
+    }
     pub fn policy_dt_s(&self) -> f64 {
         self.physics_dt_s * self.decimation as f64
     }
@@ -1703,6 +1727,36 @@ mod tests {
         assert_eq!(kp[9], g.ankle.kp);
         assert_eq!(kp[10], g.torso.kp);
         assert_eq!(kd[18], g.elbow.kd);
+    }
+
+    #[test]
+    fn the_training_preset_runs_the_h1s_own_gains() {
+        // SPEC §2: Unitree's training gains (unitree_rl_gym h1_config.py), within 1.5×.
+        let unitree = [
+            ("hip", 150.0, 2.0),
+            ("knee", 200.0, 4.0),
+            ("ankle", 40.0, 2.0),
+            ("torso", 300.0, 6.0),
+            ("shoulder", 150.0, 2.0),
+            ("elbow", 100.0, 2.0),
+        ];
+        let g = SimConfig::preset("training").unwrap().control.gains;
+        let ours = [g.hip, g.knee, g.ankle, g.torso, g.shoulder, g.elbow];
+        for ((name, kp, kd), pd) in unitree.iter().zip(ours) {
+            for (have, want, what) in [(pd.kp, *kp, "kp"), (pd.kd, *kd, "kd")] {
+                assert!(
+                    have / want <= 1.5 && want / have <= 1.5,
+                    "{name} {what} {have}, Unitree's {want}"
+                );
+            }
+        }
+        // The evaluation targets set no gains of their own: a policy brings its own.
+        for t in ["eval-flat", "eval-randomized"] {
+            assert_eq!(SimConfig::preset(t).unwrap().control, ControlConfig::default(), "{t}");
+        }
+        // Old policies' control block keeps the stiff legs.
+        assert_eq!(ControlConfig::legacy().gains.knee.kp, 600.0);
+        assert_eq!(ControlConfig::legacy().action_scale, ControlConfig::default().action_scale);
     }
 }
 

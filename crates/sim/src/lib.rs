@@ -33,6 +33,6 @@ pub use error::{Result, SimError};
 pub use gait_clock::GaitClock;
 pub use model::{default_assets_dir, JOINT_NAMES, NUM_JOINTS};
 pub use obs_layout::{ObsLayout, PrivilegedLayout};
-pub use policy::{BatchPolicy, ZeroPolicy};
+pub use policy::{run_on_own_control, BatchPolicy, ZeroPolicy};
 pub use rewards::RewardTerms;
 pub use vec_env::VecEnv;

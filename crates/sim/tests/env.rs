@@ -40,9 +40,14 @@ fn model_facts_match_spec() {
     assert_eq!(h1.model.opt().timestep, 0.005);
 }
 
+/// Old policies' PD law (legs 600/5) holds the default pose with a zero action; the H1's own
+/// gains do not (standing is the policy's job: the expert's standing is tested in the CLI's
+/// `expert_stands` test).
 #[test]
-fn zero_action_stands_ten_seconds_on_flat_ground() {
-    let s = shared(config(&[]));
+fn zero_action_stands_ten_seconds_on_the_legacy_stiff_legs() {
+    let mut cfg = config(&[]);
+    cfg.control = config::ControlConfig::legacy();
+    let s = shared(cfg);
     let mut env = H1Env::new(s, 0, 0);
     let a = [0.0f32; ACTION_DIM];
     for step in 0..500 {

@@ -133,7 +133,25 @@ pub fn run(a: PlayArgs) -> Result<()> {
         anyhow::ensure!(s > 0.0, "--seconds must be > 0");
     }
     let target = drdp_eval::Target::parse(&a.target)?;
-    let cfg = target.config()?;
+    let mut policies = Vec::new();
+    for spec in &a.policy {
+        let (name, policy) = load_policy(spec, a.ddim_steps, a.seed)?;
+        policies.push(Loaded { name, policy });
+    }
+    // One robot for every policy the keys switch between: it runs the PD law they were
+    // trained on, so they must share it.
+    let cfg = drdp_sim::run_on_own_control(target.config()?, policies[0].policy.as_ref());
+    if let Some(other) = policies[1..]
+        .iter()
+        .find(|p| p.policy.control().is_some_and(|c| c != cfg.control))
+    {
+        anyhow::bail!(
+            "{} was trained on other gains (or action scale, default pose) than {}: one play \
+             window drives one robot; play them one at a time, or `drdp render` them side by side",
+            other.name,
+            policies[0].name
+        );
+    }
     let max_push = if cfg.randomization.perturbations.max_push_mps > 0.0 {
         cfg.randomization.perturbations.max_push_mps
     } else {
@@ -144,11 +162,6 @@ pub fn run(a: PlayArgs) -> Result<()> {
     let mut steering = Steering::new(&drdp_sim::config::CommandConfig::default());
     let dt = cfg.control.policy_dt_s();
     tch::set_num_threads(1);
-    let mut policies = Vec::new();
-    for spec in &a.policy {
-        let (name, policy) = load_policy(spec, a.ddim_steps, a.seed)?;
-        policies.push(Loaded { name, policy });
-    }
     check_display()?;
     let assets = default_assets_dir();
     let shared = EnvShared::new(cfg, &assets)?;
