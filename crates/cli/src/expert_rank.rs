@@ -518,7 +518,11 @@ pub fn rank_run(
         table += " D accuracy on mean actions | D style on mean actions |";
     }
     let judged_cols = if judged.is_some() { "---|---|" } else { "" };
-    let gait_cols = "---|".repeat(if gait.is_some() { GAIT_COLUMNS.len() } else { 0 });
+    let gait_cols = "---|".repeat(if gait.is_some() {
+        GAIT_COLUMNS.len()
+    } else {
+        0
+    });
     table += &format!(
         "\n|---|{}{gait_cols}{judged_cols}\n",
         "---|".repeat(COLUMNS.len() * cases.len())
@@ -648,7 +652,10 @@ mod tests {
             result(1.0, 0.12),
             result(0.5, 0.05),
         ];
-        for (r, g) in rs.iter_mut().zip([(5.8, 0.32), (2.5, 0.78), (3.4, 0.6), (2.5, 0.8)]) {
+        for (r, g) in rs
+            .iter_mut()
+            .zip([(5.8, 0.32), (2.5, 0.78), (3.4, 0.6), (2.5, 0.8)])
+        {
             r.gait = Some(gait(g.0, g.1));
         }
         let sf: Vec<f64> = rs.iter().map(|r| gait_shortfall(&goals, r)).collect();
@@ -659,7 +666,10 @@ mod tests {
         // Without the H1 gait: the nearest to the goals, not the best tracker.
         assert_eq!(best_snapshot_by_gait(&one[..1], 0.95, &sf[..1]), Some(0));
         let no_h1 = vec![one[0].clone(), one[2].clone()];
-        assert_eq!(best_snapshot_by_gait(&no_h1, 0.95, &[sf[0], sf[2]]), Some(1));
+        assert_eq!(
+            best_snapshot_by_gait(&no_h1, 0.95, &[sf[0], sf[2]]),
+            Some(1)
+        );
         // No gait at all (it stood): the largest miss.
         let mut stood = result(1.0, 0.5);
         stood.gait = None;

@@ -224,12 +224,18 @@ fn inspect(a: InspectArgs) -> Result<()> {
     // What the study's smoothness metric would be for a policy that tracks the clip exactly.
     let control = drdp_sim::config::ControlConfig::default();
     let smoothness = clip.action_smoothness(control.action_scale, control.policy_dt_s(), 10.0);
+    // The gait metrics of `drdp expert eval`, of the clip posed frame by frame (left out
+    // where the H1 model is not fetched: the rest needs only the clip).
+    let gait = drdp_eval::reference::replay_gait(&clip, &drdp_sim::default_assets_dir())
+        .ok()
+        .flatten();
     let out = json!({
         "name": clip.name, "frames": clip.frames(), "fps": clip.fps, "duration_s": clip.duration_s(),
         "mean_root_speed_mps": clip.mean_root_speed(), "mean_yaw_rate_radps": clip.mean_yaw_rate(),
         "cadence_steps_per_min": clip.cadence_steps_per_min(),
         "root_start": first, "root_end": last, "tracking_smoothness_10s": smoothness,
         "keypoints": clip.keypoints.as_ref().map(|k| k.tracks.iter().map(|t| t.keypoint.name()).collect::<Vec<_>>()),
+        "gait": gait,
     });
     if a.json {
         println!("{out}");
@@ -253,6 +259,12 @@ fn inspect(a: InspectArgs) -> Result<()> {
             (1.0 / control.policy_dt_s()).round(),
             control.action_scale
         );
+        if let Some(g) = gait {
+            println!(
+                "gait when replayed: {:.2} steps/s, stride {:.3} m, clearance {:.3} m, double support {:.2}, asymmetry {:.2}",
+                g.step_frequency_hz, g.stride_length_m, g.foot_clearance_m, g.double_support_fraction, g.step_time_asymmetry
+            );
+        }
     }
     Ok(())
 }

@@ -19,7 +19,8 @@ fn drdp(args: &[&str], dir: &Path) -> String {
 }
 
 /// A fresh folder `name` holding `tiny.toml`: a 4-iteration expert with snapshots at 2 and 4,
-/// flat ground, and `extra` appended (more tables).
+/// flat ground, on the legacy stiff legs (so that its untrained policies stand the whole
+/// episode: these tests are about the ranking's machinery), and `extra` appended.
 fn tiny_run_folder(name: &str, extra: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("drdp-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -31,7 +32,9 @@ fn tiny_run_folder(name: &str, extra: &str) -> std::path::PathBuf {
              [amp]\ndisc_hidden = [16]\nreplay_size = 64\n\
              [runner]\niterations = 4\ncheckpoint_every = 2\nenv_threads = 1\ntorch_threads = 1\n\
              keep_snapshots = true\n\
-             [env.randomization.terrain]\nenabled = false\n{extra}"
+             [env.randomization.terrain]\nenabled = false\n\
+             [env.control.gains]\nhip = {{ kp = 600.0, kd = 5.0 }}\nknee = {{ kp = 600.0, kd = 5.0 }}\n\
+             ankle = {{ kp = 600.0, kd = 5.0 }}\nshoulder = {{ kp = 100.0, kd = 2.0 }}\n{extra}"
         ),
     )
     .unwrap();
@@ -85,6 +88,7 @@ fn train_with_rank_writes_the_best_snapshot_and_its_table() {
     let d = tiny_run_folder(
         "train-rank",
         "[rank]\nenabled = true\nenvs = 2\nseed = 7\ncommands = [[0.0, 0.0, 0.5]]\n\
+         [rank.gait]\n\
          [[curriculum]]\nfrom_iteration = 2\nenv.randomization.terrain.enabled = true\n",
     );
     let table = drdp(
@@ -96,6 +100,11 @@ fn train_with_rank_writes_the_best_snapshot_and_its_table() {
         "{table}"
     );
     assert_eq!(table.matches("(best)").count(), 1, "{table}");
+    // The gait goals' columns: a policy that stands has no gait and misses them all.
+    assert!(
+        table.contains("flat steps/s") && table.contains("gait shortfall"),
+        "{table}"
+    );
     let best = d.join("run/best");
     assert_eq!(
         std::fs::read_to_string(best.join("ranking.md")).unwrap(),

@@ -162,7 +162,6 @@ mod tests {
             episode_ends: vec![3, 8],
             sources: vec![],
             control: None,
-        control: None,
         };
         let w = WindowSampler::new(&data, 2, 4);
         assert_eq!(w.len(), 8);

@@ -271,14 +271,27 @@ fn datasets_of_two_control_blocks_do_not_load_together() {
     let mut stiff = SimConfig::default();
     stiff.control = drdp_sim::config::ControlConfig::legacy();
     for (out, env) in [(&a, SimConfig::default()), (&b, stiff)] {
-        collect(&mut ZeroPolicy, &small, &env, out, &default_assets_dir(), None, &mut |_, _| {})
-            .unwrap();
+        collect(
+            &mut ZeroPolicy,
+            &small,
+            &env,
+            out,
+            &default_assets_dir(),
+            None,
+            &mut |_, _| {},
+        )
+        .unwrap();
     }
     // Each alone records the control block it was collected under.
     let one = load(std::slice::from_ref(&b), &["action"]).unwrap();
     assert_eq!(one.control, Some(drdp_sim::config::ControlConfig::legacy()));
-    let e = load(&[a.clone(), b.clone()], &["action"]).unwrap_err().to_string();
-    assert!(e.contains("control block") && e.contains("manifest.json"), "{e}");
+    let e = load(&[a.clone(), b.clone()], &["action"])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("control block") && e.contains("manifest.json"),
+        "{e}"
+    );
     let _ = std::fs::remove_dir_all(&a);
     let _ = std::fs::remove_dir_all(&b);
 }

@@ -68,7 +68,10 @@ fn checkpoint_round_trip_and_control() {
     // The policy runs on the control block of its data, recorded in its config.json ...
     let control = DpPolicy::load(&dir, 5, 1, 7).unwrap().control().unwrap();
     assert_eq!(control.action_scale, 0.3);
-    let cfg = drdp_sim::run_on_own_control(SimConfig::default(), &DpPolicy::load(&dir, 5, 1, 7).unwrap());
+    let cfg = drdp_sim::run_on_own_control(
+        SimConfig::default(),
+        &DpPolicy::load(&dir, 5, 1, 7).unwrap(),
+    );
     assert_eq!(cfg.control, control);
     // ... and a checkpoint written before it was recorded runs on the legacy stiff legs.
     let cj = dir.join("config.json");

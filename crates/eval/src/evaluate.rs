@@ -221,12 +221,39 @@ mod tests {
     use super::*;
     use drdp_sim::{default_assets_dir, ZeroPolicy};
 
+    /// The zero action of a policy trained on the legacy stiff legs: its own control block.
+    struct StiffZero;
+    impl BatchPolicy for StiffZero {
+        fn act(&mut self, o: &[f32], p: &[f32], a: &mut [f32]) {
+            ZeroPolicy.act(o, p, a)
+        }
+        fn name(&self) -> String {
+            "zero on stiff legs".into()
+        }
+        fn control(&self) -> Option<drdp_sim::config::ControlConfig> {
+            Some(drdp_sim::config::ControlConfig::legacy())
+        }
+    }
+
+    #[test]
+    fn a_policy_runs_on_its_own_control_block() {
+        // On the target's H1 gains a zero action falls (after ~1.3 s); the same action of a
+        // policy that brings the stiff legs it was trained on stands.
+        let mut cfg = Target::Flat.config().unwrap();
+        cfg.episode.length_s = 3.0;
+        let run = |p: &mut dyn BatchPolicy| {
+            evaluate_with(p, Target::Flat, cfg.clone(), 2, 0, 1, &default_assets_dir()).unwrap()
+        };
+        assert_eq!(run(&mut ZeroPolicy).metrics.success_rate, 0.0);
+        assert_eq!(run(&mut StiffZero).metrics.success_rate, 1.0);
+    }
+
     #[test]
     fn zero_policy_on_flat_stands_but_does_not_track() {
         let mut cfg = Target::Flat.config().unwrap();
         cfg.episode.length_s = 2.0;
         let r = evaluate_with(
-            &mut ZeroPolicy,
+            &mut StiffZero,
             Target::Flat,
             cfg,
             4,

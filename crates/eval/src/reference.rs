@@ -65,7 +65,7 @@ const REPLAY_CONTACT_HEIGHT_M: f64 = 0.01;
 /// The clip's gait when its frames are posed in the simulator one after another (flat
 /// ground, no randomization): foot positions from MuJoCo's kinematics, contact while an
 /// ankle is within `REPLAY_CONTACT_HEIGHT_M` of its lowest height in the clip.
-fn replay_gait(clip: &Clip, assets: &Path) -> Result<Option<GaitSummary>, SimError> {
+pub fn replay_gait(clip: &Clip, assets: &Path) -> Result<Option<GaitSummary>, SimError> {
     let mut cfg = SimConfig::default();
     cfg.randomization.only(&[]);
     let mut env = H1Env::new(EnvShared::new(cfg, assets)?, 0, 0);

@@ -179,7 +179,10 @@ impl GaitGoals {
             && self.max_asymmetry > 0.0;
         match ok {
             true => Ok(()),
-            false => Err("bounds must be > 0 with each [min, max] ordered (double_support within (0, 1])".into()),
+            false => Err(
+                "bounds must be > 0 with each [min, max] ordered (double_support within (0, 1])"
+                    .into(),
+            ),
         }
     }
 }

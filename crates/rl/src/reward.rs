@@ -68,6 +68,7 @@ mod tests {
             gait_contact: 0.25,
             gait_joint_reference: 0.25,
             joint_deviation: -0.125,
+            feet_swing_height: 0.0,
         }
     }
 

@@ -787,6 +787,21 @@ pub struct RewardConfig {
     pub joint_deviation_arms: f64,
     #[serde(skip_serializing_if = "is_default")]
     pub joint_deviation_torso: f64,
+    /// Weight (≤ 0) of unitree_rl_gym's swing-height term (`rewards::feet_swing_height`; its
+    /// H1 task: −20 beside a tracking weight of 1): Σ over feet in the air of (rise − target)²,
+    /// m². Default 0, not written.
+    #[serde(skip_serializing_if = "is_default")]
+    pub feet_swing_height: f64,
+    /// The swing foot's rise above its stance height that `feet_swing_height` aims at (m;
+    /// unitree_rl_gym: 0.08 of ankle height).
+    #[serde(skip_serializing_if = "is_default_swing_height")]
+    pub feet_swing_height_target_m: f64,
+}
+
+const UNITREE_SWING_HEIGHT_M: f64 = 0.08;
+
+fn is_default_swing_height(x: &f64) -> bool {
+    *x == UNITREE_SWING_HEIGHT_M
 }
 
 const HUMANOID_GYM_SWING_RAD: f64 = 0.25;
@@ -838,6 +853,8 @@ impl Default for RewardConfig {
             joint_deviation_hip: 0.0,
             joint_deviation_arms: 0.0,
             joint_deviation_torso: 0.0,
+            feet_swing_height: 0.0,
+            feet_swing_height_target_m: UNITREE_SWING_HEIGHT_M,
         }
     }
 }
@@ -873,6 +890,19 @@ impl RewardConfig {
                 ));
             }
         }
+        if !(self.feet_swing_height.is_finite() && self.feet_swing_height <= 0.0) {
+            return Err(config_err(
+                "rewards.feet_swing_height",
+                format!(
+                    "is {}: a penalty weight must be ≤ 0 (unitree_rl_gym's H1: −20; 0: off)",
+                    self.feet_swing_height
+                ),
+            ));
+        }
+        positive(
+            "rewards.feet_swing_height_target_m",
+            self.feet_swing_height_target_m,
+        )?;
         non_negative("rewards.tracking_filter_s", self.tracking_filter_s)?;
         if let Some(tau) = self.yaw_tracking_filter_s {
             non_negative("rewards.yaw_tracking_filter_s", tau)?;
@@ -1752,11 +1782,18 @@ mod tests {
         }
         // The evaluation targets set no gains of their own: a policy brings its own.
         for t in ["eval-flat", "eval-randomized"] {
-            assert_eq!(SimConfig::preset(t).unwrap().control, ControlConfig::default(), "{t}");
+            assert_eq!(
+                SimConfig::preset(t).unwrap().control,
+                ControlConfig::default(),
+                "{t}"
+            );
         }
         // Old policies' control block keeps the stiff legs.
         assert_eq!(ControlConfig::legacy().gains.knee.kp, 600.0);
-        assert_eq!(ControlConfig::legacy().action_scale, ControlConfig::default().action_scale);
+        assert_eq!(
+            ControlConfig::legacy().action_scale,
+            ControlConfig::default().action_scale
+        );
     }
 }
 

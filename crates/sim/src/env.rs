@@ -121,6 +121,11 @@ pub struct H1Env {
     /// Time each foot has been on the ground (the `positive-biped` air-time rule).
     feet_contact_time: [f64; 2],
     feet_contact: [bool; 2],
+    /// Each foot's height above the terrain under it when it last stood (the swing-height
+    /// term's zero).
+    feet_stance_height: [f64; 2],
+    /// The swing-height term of the step being evaluated.
+    step_swing_height: f64,
     /// ‖a_t − a_{t−1}‖² and the air-time term of the step being evaluated.
     step_action_rate: f64,
     step_air_time: f64,
@@ -192,6 +197,8 @@ impl H1Env {
             feet_air_time: [0.0; 2],
             feet_contact_time: [0.0; 2],
             feet_contact: [true; 2],
+            feet_stance_height: [0.0; 2],
+            step_swing_height: 0.0,
             step_action_rate: 0.0,
             step_air_time: 0.0,
             step_gait_contact: 0.0,
@@ -269,6 +276,7 @@ impl H1Env {
         self.feet_air_time = [0.0; 2];
         self.feet_contact_time = [0.0; 2];
         self.feet_contact = self.feet_touching_ground();
+        self.feet_stance_height = self.feet_height_above_terrain();
         self.resample_command();
         // Drawn only when on (the random streams of other configs stay as they were).
         let p = cfg.commands.reference_command_fraction;
@@ -506,7 +514,25 @@ impl H1Env {
             .sum();
         let w = &self.shared.cfg.rewards;
         let contact =
-            (w.feet_air_time != 0.0 || w.gait_contact != 0.0).then(|| self.feet_touching_ground());
+            (w.feet_air_time != 0.0 || w.gait_contact != 0.0 || w.feet_swing_height != 0.0)
+                .then(|| self.feet_touching_ground());
+        self.step_swing_height = 0.0;
+        if let Some(contact) = contact.filter(|_| w.feet_swing_height != 0.0) {
+            let h = self.feet_height_above_terrain();
+            let mut rise = [0.0; 2];
+            for f in 0..2 {
+                if contact[f] {
+                    self.feet_stance_height[f] = h[f];
+                }
+                rise[f] = h[f] - self.feet_stance_height[f];
+            }
+            self.step_swing_height = rewards::feet_swing_height(
+                contact,
+                rise,
+                w.feet_swing_height_target_m,
+                self.command,
+            );
+        }
         // The phase of the state the step reached, which the next observation's clock shows
         // too (unitree_rl_gym's order); a gated clock (`max_speed_mps`) pays nothing under
         // the commands it is hidden at, as the next observation shows it (0, 0) there.
@@ -696,6 +722,7 @@ impl H1Env {
                 &shared.cfg.control.default_joint_pos_rad,
                 &w.joint_deviation_weights(),
             ),
+            feet_swing_height: w.feet_swing_height * self.step_swing_height,
         };
         let mut out = StepResult {
             reward: terms.total() as f32,
@@ -780,6 +807,13 @@ impl H1Env {
         let l = &self.shared.layout;
         let xpos = self.data.xpos();
         [l.left_foot_body, l.right_foot_body].map(|b| xpos[b])
+    }
+
+    /// Each foot's (ankle body origin's) height above the terrain under it (left, right).
+    pub fn feet_height_above_terrain(&self) -> [f64; 2] {
+        let p = self.feet_position();
+        let t = self.terrain_under_feet();
+        [p[0][2] - t[0], p[1][2] - t[1]]
     }
 
     /// Terrain height under each foot (left, right), at the ankle body's xy.

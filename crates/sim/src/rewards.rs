@@ -22,11 +22,12 @@ pub struct RewardTerms<T = f32> {
     pub gait_contact: T,
     pub gait_joint_reference: T,
     pub joint_deviation: T,
+    pub feet_swing_height: T,
 }
 
 /// The names of `RewardTerms`' fields, in the order of `to_array` and of the vector env's
 /// `reward_terms` buffer (and the config's `[env.rewards]` keys).
-pub const REWARD_TERM_NAMES: [&str; 11] = [
+pub const REWARD_TERM_NAMES: [&str; 12] = [
     "tracking_lin_vel",
     "tracking_ang_vel",
     "dof_pos_limits",
@@ -38,6 +39,7 @@ pub const REWARD_TERM_NAMES: [&str; 11] = [
     "gait_contact",
     "gait_joint_reference",
     "joint_deviation",
+    "feet_swing_height",
 ];
 pub const NUM_REWARD_TERMS: usize = REWARD_TERM_NAMES.len();
 
@@ -56,6 +58,7 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
             self.gait_contact,
             self.gait_joint_reference,
             self.joint_deviation,
+            self.feet_swing_height,
         ]
     }
 
@@ -74,6 +77,7 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
             gait_contact: v[8],
             gait_joint_reference: v[9],
             joint_deviation: v[10],
+            feet_swing_height: v[11],
         }
     }
 
@@ -90,6 +94,7 @@ impl<T: Copy + std::iter::Sum<T> + std::ops::Add<Output = T>> RewardTerms<T> {
             gait_contact: f(self.gait_contact),
             gait_joint_reference: f(self.gait_joint_reference),
             joint_deviation: f(self.joint_deviation),
+            feet_swing_height: f(self.feet_swing_height),
         }
     }
 
@@ -202,6 +207,25 @@ pub fn feet_air_time(
 /// turn in place (|ω̂| > 0.1).
 fn air_time_pays(command: [f64; 3], when_turning: bool) -> bool {
     command[0].hypot(command[1]) > 0.1 || (when_turning && command[2].abs() > 0.1)
+}
+
+/// unitree_rl_gym's `feet_swing_height` term (H1, G1: −20 with a 0.08 m target): per foot in
+/// the air, (rise − target)², rise being the foot's height above the terrain under it less its
+/// height there when it last stood — a clearance target, so that a swing neither scuffs nor
+/// lifts the knee high (run G2 stepped 20 cm high); nothing while the command asks to stand.
+pub fn feet_swing_height(
+    contact: [bool; 2],
+    rise_m: [f64; 2],
+    target_m: f64,
+    command: [f64; 3],
+) -> f64 {
+    if !air_time_pays(command, true) {
+        return 0.0;
+    }
+    (0..2)
+        .filter(|&f| !contact[f])
+        .map(|f| (rise_m[f] - target_m).powi(2))
+        .sum()
 }
 
 /// unitree_rl_gym's `contact` term (H1, G1): per foot, 1 when its contact agrees with its
@@ -360,6 +384,23 @@ mod tests {
                 feet_air_time_positive_biped(contact, air, stance, 0.4, command, when_turning);
             assert_eq!(got, want, "{contact:?} {air:?} {stance:?} {command:?}");
         }
+    }
+
+    #[test]
+    fn swing_height_charges_the_feet_in_the_air_for_missing_the_target() {
+        let walk = [0.8, 0.0, 0.0];
+        // Left stands (not charged), right swings 0.2 m high against 0.08.
+        let got = feet_swing_height([true, false], [0.3, 0.2], 0.08, walk);
+        assert!((got - 0.12f64.powi(2)).abs() < 1e-12, "{got}");
+        assert_eq!(
+            feet_swing_height([false, false], [0.08, 0.08], 0.08, walk),
+            0.0
+        );
+        assert!(feet_swing_height([false, true], [0.0, 0.0], 0.08, walk) > 0.0);
+        assert_eq!(
+            feet_swing_height([false, false], [0.3, 0.3], 0.08, [0.0; 3]),
+            0.0
+        );
     }
 
     #[test]

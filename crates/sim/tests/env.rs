@@ -401,7 +401,9 @@ fn self_collisions_off_keeps_ground_contacts_only() {
         }
     }
     assert!(robot_colliders > 20, "{robot_colliders} collision geoms");
-    // And the robot still stands on the ground.
+    // And the robot still stands on the ground (with a zero action on the stiff legs: on the
+    // H1's own gains standing is a policy's job).
+    cfg.control = config::ControlConfig::legacy();
     let s = shared(cfg);
     let mut env = H1Env::new(s, 0, 0);
     for _ in 0..100 {
@@ -1153,6 +1155,8 @@ fn a_faded_clock_scales_the_input_and_nothing_else() {
 #[test]
 fn a_gated_clock_shows_and_pays_only_under_slow_commands() {
     let mut cfg = config(&[]);
+    // Jittery actions about the default pose stand 80 steps on the stiff legs.
+    cfg.control = config::ControlConfig::legacy();
     cfg.rewards.gait_clock_period_s = Some(0.4);
     cfg.rewards.gait_clock_hz_per_mps = 0.8;
     cfg.rewards.gait_contact = 0.25;
