@@ -5,9 +5,12 @@ use drdp_sim::terrain::{Heightmap, TerrainParams};
 use drdp_sim::*;
 use rand::SeedableRng;
 
+/// The zero action on the legacy stiff legs, so the robot stands through the bench (on the
+/// H1's own gains it falls within 1.3 s; the PD law costs the same whatever its gains).
 fn shared(families: &[Family]) -> std::sync::Arc<EnvShared> {
     let mut cfg = SimConfig::default();
     cfg.randomization.only(families);
+    cfg.control = drdp_sim::config::ControlConfig::legacy();
     EnvShared::new(cfg, &default_assets_dir()).expect("run `make deps`")
 }
 
