@@ -397,7 +397,7 @@ fn gait_shortfall(goals: &drdp_rl::config::GaitGoals, r: &EvalResult) -> f64 {
             g.double_support_fraction,
             g.step_time_asymmetry,
         ),
-        _ => goals.shortfall(0.0, 0.0, 0.0, 0.0, f64::INFINITY).min(1e3),
+        _ => f64::INFINITY,
     }
 }
 

@@ -284,13 +284,13 @@ impl GainsConfig {
     /// policy trained before they changed ran on, and what a diffusion-policy checkpoint
     /// that records no control block was trained under (`ControlConfig::legacy`).
     pub fn stiff_legs() -> Self {
+        let leg = Pd { kp: 600.0, kd: 5.0 };
         GainsConfig {
-            hip: Pd { kp: 600.0, kd: 5.0 },
-            knee: Pd { kp: 600.0, kd: 5.0 },
-            ankle: Pd { kp: 600.0, kd: 5.0 },
-            torso: Pd { kp: 300.0, kd: 6.0 },
+            hip: leg,
+            knee: leg,
+            ankle: leg,
             shoulder: Pd { kp: 100.0, kd: 2.0 },
-            elbow: Pd { kp: 100.0, kd: 2.0 },
+            ..GainsConfig::default()
         }
     }
 
